@@ -1,0 +1,196 @@
+//! Error values of the engine. Every fallible call returns [`Result`]; nothing in the core panics
+//! on bad input. Each variant says what was wrong, where, and what would be valid.
+
+use core::fmt;
+
+/// Which kind of fixed capacity was exceeded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum CapacityKind {
+    Particles,
+    /// Neighbour pairs (particle-particle entries of the Verlet list, within cutoff + skin).
+    Pairs,
+    /// Particle-wall entries of the Verlet list.
+    WallContacts,
+    Walls,
+    Materials,
+    /// Cells of the neighbour-search grid.
+    Cells,
+}
+
+impl CapacityKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            CapacityKind::Particles => "particles",
+            CapacityKind::Pairs => "neighbour pairs",
+            CapacityKind::WallContacts => "particle-wall contacts",
+            CapacityKind::Walls => "walls",
+            CapacityKind::Materials => "materials",
+            CapacityKind::Cells => "grid cells",
+        }
+    }
+}
+
+/// Everything that can go wrong in the core.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Error {
+    /// A parameter is outside its valid range (e.g. negative radius, zero density).
+    InvalidParameter {
+        /// Which parameter, e.g. `"particle radius"`.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What would be valid, e.g. `"> 0"`.
+        valid: &'static str,
+    },
+    /// A non-finite number (NaN or infinity) in input or in the state.
+    NonFinite {
+        /// Which field, e.g. `"position"`.
+        field: &'static str,
+        /// The particle id, when a particle is concerned.
+        id: Option<u32>,
+    },
+    /// A fixed capacity chosen at creation would be exceeded.
+    Capacity {
+        kind: CapacityKind,
+        capacity: u64,
+        /// How many were needed (when known).
+        needed: u64,
+    },
+    /// The time step exceeds the allowed fraction of the critical steps.
+    UnstableTimestep {
+        dt: f64,
+        /// Rayleigh critical step of the smallest/softest particle.
+        rayleigh: f64,
+        /// Collision-time based critical step (Hertz or Hooke) at the characteristic velocity.
+        collision: f64,
+        /// Allowed fraction of `rayleigh`.
+        rayleigh_fraction: f64,
+        /// Allowed fraction of `collision`.
+        collision_fraction: f64,
+    },
+    /// A particle left the simulation domain (and the domain's exit policy is `Error`).
+    OutOfDomain {
+        id: u32,
+        position: [f64; 3],
+        lo: [f64; 3],
+        hi: [f64; 3],
+    },
+    /// A material index that does not exist.
+    UnknownMaterial { index: u32, count: u32 },
+    /// A particle id that does not exist (never existed, or was removed).
+    BadId { id: u32 },
+    /// The combination of models is not supported.
+    Unsupported { what: &'static str },
+    /// The world failed in an earlier step; its state is the one at the failure and must not be
+    /// stepped further.
+    Poisoned,
+}
+
+pub type Result<T> = core::result::Result<T, Error>;
+
+fn fmt3(f: &mut fmt::Formatter<'_>, v: &[f64; 3]) -> fmt::Result {
+    write!(f, "({:e}, {:e}, {:e})", v[0], v[1], v[2])
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::InvalidParameter { what, value, valid } => {
+                write!(f, "invalid {what}: {value:e} (valid: {valid})")
+            }
+            Error::NonFinite { field, id } => match id {
+                Some(id) => write!(f, "non-finite {field} of particle id {id}"),
+                None => write!(f, "non-finite {field}"),
+            },
+            Error::Capacity {
+                kind,
+                capacity,
+                needed,
+            } => write!(
+                f,
+                "capacity of {} exceeded: {needed} needed, capacity {capacity} (raise it when creating the world)",
+                kind.name()
+            ),
+            Error::UnstableTimestep {
+                dt,
+                rayleigh,
+                collision,
+                rayleigh_fraction,
+                collision_fraction,
+            } => write!(
+                f,
+                "time step {dt:e} s too large: Rayleigh step {rayleigh:e} s (allowed {rayleigh_fraction} of it = {:e} s), \
+                 collision-time step {collision:e} s (allowed {collision_fraction} of it = {:e} s); \
+                 lower dt, or set allow_unstable_dt to override on purpose",
+                rayleigh * rayleigh_fraction,
+                collision * collision_fraction
+            ),
+            Error::OutOfDomain { id, position, lo, hi } => {
+                write!(f, "particle id {id} left the domain at ")?;
+                fmt3(f, position)?;
+                write!(f, "; domain is ")?;
+                fmt3(f, lo)?;
+                write!(f, " to ")?;
+                fmt3(f, hi)
+            }
+            Error::UnknownMaterial { index, count } => write!(
+                f,
+                "unknown material index {index} (there are {count} materials: valid 0..{count})"
+            ),
+            Error::BadId { id } => write!(f, "no particle with id {id}"),
+            Error::Unsupported { what } => write!(f, "unsupported: {what}"),
+            Error::Poisoned => write!(
+                f,
+                "the world failed in an earlier step and cannot be stepped further"
+            ),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for Error {}
+
+/// Check that `v > 0` and finite.
+pub(crate) fn positive(what: &'static str, v: f64) -> Result<f64> {
+    if v.is_nan() || v.is_infinite() {
+        return Err(Error::NonFinite {
+            field: what,
+            id: None,
+        });
+    }
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::InvalidParameter {
+            what,
+            value: v,
+            valid: "> 0 and finite",
+        })
+    }
+}
+
+/// Check that `lo <= v <= hi`.
+pub(crate) fn in_range(
+    what: &'static str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    valid: &'static str,
+) -> Result<f64> {
+    if v.is_nan() {
+        return Err(Error::NonFinite {
+            field: what,
+            id: None,
+        });
+    }
+    if v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(Error::InvalidParameter {
+            what,
+            value: v,
+            valid,
+        })
+    }
+}

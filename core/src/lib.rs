@@ -1,0 +1,50 @@
+//! # tsubu-core
+//!
+//! The `no_std`, fixed-capacity, deterministic DEM engine of tsubu (粒).
+//!
+//! * [`World`] holds particles (structure of arrays), walls, materials and Verlet lists with
+//!   contact history; [`World::step`] advances one velocity-Verlet step.
+//! * Contact laws are slots ([`contact`]); walls are planes, rectangles, disks and cylinders with
+//!   prescribed translation ([`wall`]).
+//! * Every fallible call returns [`Result`]; capacities are fixed at creation and stepping never
+//!   allocates.
+//! * Same input ⇒ same bits, for any thread count ([`par`]); [`World::state_hash`] is the
+//!   golden value of regression tests.
+//!
+//! Features: `libm` (math backend, default), `std`, `rayon` (parallel stepping), `serde`
+//! (serialisable state for checkpoints). The core needs `alloc` for the buffers it reserves at
+//! creation.
+#![no_std]
+#![forbid(unsafe_code)]
+
+extern crate alloc;
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod contact;
+pub mod error;
+pub mod hash;
+pub mod insert;
+pub mod material;
+pub mod math;
+pub mod par;
+pub mod rng;
+mod state;
+pub mod timestep;
+mod vec3;
+pub mod wall;
+mod world;
+
+pub use contact::{
+    Cohesion, ContactModel, Damping, HookeStiffness, NormalModel, Rolling, Tangential,
+};
+pub use error::{CapacityKind, Error, Result};
+pub use material::{Material, PairProps};
+pub use vec3::V3;
+pub use wall::{Wall, WallMotion, WallShape};
+pub use world::{
+    Capacity, Energy, ExitPolicy, ParticleSpec, Removed, Stats, TimestepCheck, World, WorldConfig,
+};
+
+/// Version of the crate (also the checkpoint format's version tag).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,340 @@
+//! Whole-state queries (energy, contact count, state hash) and checkpoint restore validation.
+
+use crate::contact::elastic_energy;
+use crate::error::{Error, Result};
+use crate::hash::Fnv1a;
+use crate::world::{Energy, World};
+use crate::V3;
+
+fn corrupt(what: &'static str) -> Error {
+    Error::InvalidParameter {
+        what,
+        value: f64::NAN,
+        valid: "a consistent checkpoint written by this version of tsubu",
+    }
+}
+
+impl World {
+    /// Kinetic, gravitational and elastic energy of the current state.
+    pub fn energy(&self) -> Energy {
+        let mut e = Energy::default();
+        let g = self.cfg.gravity;
+        for i in 0..self.len() {
+            let m = self.mass[i];
+            e.kinetic_translational += 0.5 * m * self.vel[i].norm2();
+            e.kinetic_rotational += 0.5 * self.omega[i].norm2() / self.inv_inertia[i];
+            e.potential_gravity -= m * g.dot(self.pos[i]);
+        }
+        e.elastic = self.elastic_energy();
+        e
+    }
+
+    fn elastic_energy(&self) -> f64 {
+        let model = &self.cfg.contact;
+        let stride = self.stride as usize;
+        let hl = model.history_len();
+        let mut sum = 0.0;
+        for k in 0..self.lists.pair_i.len() {
+            let i = self.lists.pair_i[k] as usize;
+            let j = self.lists.pair_j[k] as usize;
+            if let Some((g, _, _)) = self.pair_geom(i, j) {
+                let c = self.materials.coeffs(self.material[i], self.material[j]);
+                sum += elastic_energy(
+                    model,
+                    c,
+                    &g,
+                    &self.lists.pair_hist[k * stride..k * stride + hl],
+                );
+            }
+        }
+        let t = self.time();
+        for k in 0..self.lists.wall_p.len() {
+            let p = self.lists.wall_p[k] as usize;
+            let w = self.lists.wall_w[k] as usize;
+            let off = self.walls[w].motion.offset(t);
+            if let Some((g, _)) = self.wall_geom(p, w, off) {
+                let c = self
+                    .materials
+                    .coeffs(self.material[p], self.walls[w].material);
+                sum += elastic_energy(
+                    model,
+                    c,
+                    &g,
+                    &self.lists.wall_hist[k * stride..k * stride + hl],
+                );
+            }
+        }
+        sum
+    }
+
+    /// Number of particle-particle contacts (overlapping pairs) in the current state.
+    pub fn contact_count(&self) -> u64 {
+        (0..self.lists.pair_i.len())
+            .filter(|&k| {
+                self.pair_geom(self.lists.pair_i[k] as usize, self.lists.pair_j[k] as usize)
+                    .is_some()
+            })
+            .count() as u64
+    }
+
+    /// Number of particle-wall contacts in the current state.
+    pub fn wall_contact_count(&self) -> u64 {
+        let t = self.time();
+        (0..self.lists.wall_p.len())
+            .filter(|&k| {
+                let w = self.lists.wall_w[k] as usize;
+                self.wall_geom(
+                    self.lists.wall_p[k] as usize,
+                    w,
+                    self.walls[w].motion.offset(t),
+                )
+                .is_some()
+            })
+            .count() as u64
+    }
+
+    /// FNV-1a 64 over the canonical little-endian bytes of the whole dynamic state: step, ids,
+    /// materials, radii, positions, velocities, angular velocities, forces, torques, external
+    /// loads, list-build positions, Verlet lists with their contact history, wall offsets and the
+    /// removal count. Same input ⇒ same hash, for any thread count.
+    pub fn state_hash(&self) -> u64 {
+        let mut h = Fnv1a::new();
+        h.u64(self.step);
+        h.u32(self.next_id);
+        h.u64(self.len() as u64);
+        for i in 0..self.len() {
+            h.u32(self.id[i]);
+            h.u32(self.material[i]);
+            h.f64(self.radius[i]);
+            h.v3(self.pos[i]);
+            h.v3(self.vel[i]);
+            h.v3(self.omega[i]);
+            h.v3(self.force[i]);
+            h.v3(self.torque[i]);
+            h.v3(self.ext_force[i]);
+            h.v3(self.ext_torque[i]);
+            h.v3(self.pos0[i]);
+        }
+        let l = &self.lists;
+        h.u64(l.pair_i.len() as u64);
+        for k in 0..l.pair_i.len() {
+            h.u32(l.pair_i[k]);
+            h.u32(l.pair_j[k]);
+        }
+        for &x in &l.pair_hist {
+            h.f64(x);
+        }
+        h.u64(l.wall_p.len() as u64);
+        for k in 0..l.wall_p.len() {
+            h.u32(l.wall_p[k]);
+            h.u32(l.wall_w[k]);
+        }
+        for &x in &l.wall_hist {
+            h.f64(x);
+        }
+        h.u64(self.walls.len() as u64);
+        for o in &self.wall_off0 {
+            h.v3(*o);
+        }
+        h.u64(self.removed_total);
+        h.finish()
+    }
+
+    /// Finish a world that was deserialised from a checkpoint: check that every array is
+    /// consistent (lengths, indices, finite values, capacities) and reserve the scratch
+    /// buffers. Any inconsistency is an error, never a panic.
+    pub fn after_restore(&mut self) -> Result<()> {
+        let cfg = self.cfg;
+        let mut fresh = World::new(cfg)?;
+        if fresh.grid != self.grid {
+            return Err(corrupt(
+                "checkpoint grid (does not match its configuration)",
+            ));
+        }
+        if self.stride != fresh.stride {
+            return Err(corrupt("checkpoint history stride"));
+        }
+        let n = self.id.len();
+        let cap = cfg.capacity;
+        if n > cap.particles as usize {
+            return Err(corrupt("checkpoint particle count (over capacity)"));
+        }
+        let lens = [
+            self.material.len(),
+            self.radius.len(),
+            self.mass.len(),
+            self.inv_mass.len(),
+            self.inv_inertia.len(),
+            self.pos.len(),
+            self.vel.len(),
+            self.omega.len(),
+            self.force.len(),
+            self.torque.len(),
+            self.ext_force.len(),
+            self.ext_torque.len(),
+            self.pos0.len(),
+        ];
+        if lens.iter().any(|&x| x != n) {
+            return Err(corrupt("checkpoint particle arrays (lengths differ)"));
+        }
+        if self.walls.len() > cap.walls as usize || self.wall_off0.len() != self.walls.len() {
+            return Err(corrupt("checkpoint walls"));
+        }
+        if self.materials.is_empty() && n > 0 {
+            return Err(corrupt("checkpoint materials"));
+        }
+        // Materials: re-add through the checked path so coefficients are recomputed.
+        for m in self.materials.materials() {
+            fresh.add_material(*m)?;
+        }
+        let nm = self.materials.len();
+        for a in 0..nm {
+            for b in 0..nm {
+                let p = self.materials.pair(a, b);
+                fresh.set_pair(a, b, p)?;
+            }
+        }
+        for w in &self.walls {
+            if w.material >= nm {
+                return Err(corrupt("checkpoint wall material"));
+            }
+            let shape = w.shape.normalized()?;
+            if shape != w.shape {
+                return Err(corrupt("checkpoint wall shape (not normalised)"));
+            }
+        }
+        for i in 0..n {
+            let ok = self.material[i] < nm
+                && self.radius[i] > 0.0
+                && self.radius[i] <= cfg.max_radius
+                && self.mass[i] > 0.0
+                && self.mass[i].is_finite()
+                && self.inv_mass[i] > 0.0
+                && self.inv_mass[i].is_finite()
+                && self.inv_inertia[i] > 0.0
+                && self.inv_inertia[i].is_finite();
+            if !ok {
+                return Err(corrupt("checkpoint particle properties"));
+            }
+            for v in [
+                self.pos[i],
+                self.vel[i],
+                self.omega[i],
+                self.force[i],
+                self.torque[i],
+                self.ext_force[i],
+                self.ext_torque[i],
+                self.pos0[i],
+            ] {
+                if !v.is_finite() {
+                    return Err(Error::NonFinite {
+                        field: "checkpoint particle state",
+                        id: Some(self.id[i]),
+                    });
+                }
+            }
+            if i > 0 && self.id[..i].contains(&self.id[i]) && n < 4096 {
+                return Err(corrupt("checkpoint particle ids (duplicate)"));
+            }
+            if self.id[i] >= self.next_id {
+                return Err(corrupt("checkpoint particle ids (beyond next id)"));
+            }
+        }
+        let stride = self.stride as usize;
+        let l = &self.lists;
+        let rows_ok = |start: &[u32], len: usize| -> bool {
+            start.len() == n + 1
+                && start[0] == 0
+                && start.windows(2).all(|w| w[0] <= w[1])
+                && start[n] as usize == len
+        };
+        if !rows_ok(&l.pair_start, l.pair_i.len())
+            || l.pair_j.len() != l.pair_i.len()
+            || l.pair_hist.len() != l.pair_i.len() * stride
+            || l.pair_i.len() > cap.pairs as usize
+        {
+            return Err(corrupt("checkpoint pair list"));
+        }
+        for i in 0..n {
+            for k in l.pair_start[i]..l.pair_start[i + 1] {
+                let k = k as usize;
+                if l.pair_i[k] as usize != i || l.pair_j[k] as usize >= n {
+                    return Err(corrupt("checkpoint pair list indices"));
+                }
+            }
+        }
+        if !rows_ok(&l.wall_start, l.wall_p.len())
+            || l.wall_w.len() != l.wall_p.len()
+            || l.wall_hist.len() != l.wall_p.len() * stride
+            || l.wall_p.len() > cap.wall_contacts as usize
+        {
+            return Err(corrupt("checkpoint wall list"));
+        }
+        for i in 0..n {
+            for k in l.wall_start[i]..l.wall_start[i + 1] {
+                let k = k as usize;
+                if l.wall_p[k] as usize != i || l.wall_w[k] as usize >= self.walls.len() {
+                    return Err(corrupt("checkpoint wall list indices"));
+                }
+            }
+        }
+        if l.pair_hist
+            .iter()
+            .chain(l.wall_hist.iter())
+            .any(|x| !x.is_finite())
+        {
+            return Err(Error::NonFinite {
+                field: "checkpoint contact history",
+                id: None,
+            });
+        }
+        if self.removed_log.len() > cap.removal_log as usize {
+            return Err(corrupt("checkpoint removal log"));
+        }
+        // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
+        self.materials = fresh.materials;
+        fn reserve<T>(v: &mut alloc::vec::Vec<T>, cap: usize) {
+            if v.capacity() < cap {
+                v.reserve_exact(cap - v.len());
+            }
+        }
+        let np = cap.particles as usize;
+        reserve(&mut self.id, np);
+        reserve(&mut self.material, np);
+        reserve(&mut self.radius, np);
+        reserve(&mut self.mass, np);
+        reserve(&mut self.inv_mass, np);
+        reserve(&mut self.inv_inertia, np);
+        for v in [
+            &mut self.pos,
+            &mut self.vel,
+            &mut self.omega,
+            &mut self.force,
+            &mut self.torque,
+            &mut self.ext_force,
+            &mut self.ext_torque,
+            &mut self.pos0,
+        ] {
+            reserve(v, np);
+        }
+        reserve(&mut self.walls, cap.walls as usize);
+        reserve(&mut self.wall_off0, cap.walls as usize);
+        reserve(&mut self.removed_log, cap.removal_log as usize);
+        let l = &mut self.lists;
+        reserve(&mut l.pair_start, np + 1);
+        reserve(&mut l.wall_start, np + 1);
+        reserve(&mut l.pair_i, cap.pairs as usize);
+        reserve(&mut l.pair_j, cap.pairs as usize);
+        reserve(&mut l.pair_hist, cap.pairs as usize * stride);
+        reserve(&mut l.wall_p, cap.wall_contacts as usize);
+        reserve(&mut l.wall_w, cap.wall_contacts as usize);
+        reserve(&mut l.wall_hist, cap.wall_contacts as usize * stride);
+        self.alloc_scratch();
+        for _ in 0..self.walls.len() {
+            self.scratch.wall_force.push(V3::ZERO);
+        }
+        self.build_reverse();
+        self.dt_checked = false;
+        Ok(())
+    }
+}

@@ -1,0 +1,1453 @@
+//! The world: particles (structure of arrays), walls, materials, Verlet lists with contact
+//! history, and the step. See `docs/ARCHITECTURE.md` for the stage order.
+
+use crate::contact::{contact_force, Cohesion, ContactModel, Geom, Rolling};
+use crate::error::{positive, CapacityKind, Error, Result};
+use crate::material::{Material, MaterialTable, PairProps};
+use crate::math;
+use crate::par;
+use crate::timestep;
+use crate::vec3::V3;
+use crate::wall::Wall;
+use alloc::vec::Vec;
+
+/// Fixed capacities, chosen at creation. Exceeding one is an [`Error::Capacity`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Capacity {
+    pub particles: u32,
+    /// Particle-particle entries of the Verlet list (pairs within cutoff + skin).
+    pub pairs: u32,
+    /// Particle-wall entries of the Verlet list.
+    pub wall_contacts: u32,
+    pub walls: u32,
+    pub materials: u32,
+    /// Cells of the neighbour grid (the domain divided by 2·max_radius + skin).
+    pub cells: u32,
+    /// Removed particles remembered individually (the count is always exact).
+    pub removal_log: u32,
+}
+
+impl Capacity {
+    /// Capacities sized from a particle count: 8 pairs and 2 wall contacts per particle.
+    pub fn for_particles(n: u32) -> Capacity {
+        Capacity {
+            particles: n,
+            pairs: n.saturating_mul(8).max(64),
+            wall_contacts: n.saturating_mul(2).max(64),
+            walls: 32,
+            materials: 8,
+            cells: 1 << 24,
+            removal_log: 1024,
+        }
+    }
+}
+
+/// What happens to a particle whose centre leaves the domain box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum ExitPolicy {
+    /// The step fails with [`Error::OutOfDomain`] naming the particle (default).
+    Error,
+    /// The particle is removed (an outlet); removals are counted and logged.
+    Remove,
+}
+
+/// Time-step safety check (see [`crate::timestep`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TimestepCheck {
+    /// Largest allowed dt as a fraction of the Rayleigh step (default 0.25).
+    pub rayleigh_fraction: f64,
+    /// Largest allowed dt as a fraction of the collision time at the characteristic velocity
+    /// (default 0.05: at least 20 steps per collision).
+    pub collision_fraction: f64,
+    /// Impact velocity used for the collision time (m/s, default 1).
+    pub characteristic_velocity: f64,
+    /// Skip the check on purpose.
+    pub allow_unstable: bool,
+}
+
+impl Default for TimestepCheck {
+    fn default() -> Self {
+        TimestepCheck {
+            rayleigh_fraction: 0.25,
+            collision_fraction: 0.05,
+            characteristic_velocity: 1.0,
+            allow_unstable: false,
+        }
+    }
+}
+
+/// Everything fixed when a world is created.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct WorldConfig {
+    /// Time step (s).
+    pub dt: f64,
+    pub gravity: V3,
+    /// Domain box: particle centres must stay inside.
+    pub domain_lo: V3,
+    pub domain_hi: V3,
+    pub on_exit: ExitPolicy,
+    /// Verlet skin (m): lists hold pairs closer than r_i + r_j + skin; rebuilt when a particle
+    /// (or wall) has moved more than skin/2 since the last build.
+    pub skin: f64,
+    /// Largest particle radius the world will hold (sets the grid cell size).
+    pub max_radius: f64,
+    pub capacity: Capacity,
+    pub contact: ContactModel,
+    /// Pair properties for material pairs that are not set explicitly.
+    pub default_pair: PairProps,
+    pub timestep: TimestepCheck,
+}
+
+impl WorldConfig {
+    /// A configuration with default models and capacities for `n` particles.
+    pub fn new(dt: f64, domain_lo: V3, domain_hi: V3, max_radius: f64, n: u32) -> WorldConfig {
+        WorldConfig {
+            dt,
+            gravity: V3::new(0.0, 0.0, -9.81),
+            domain_lo,
+            domain_hi,
+            on_exit: ExitPolicy::Error,
+            skin: 0.5 * max_radius,
+            max_radius,
+            capacity: Capacity::for_particles(n),
+            contact: ContactModel::default(),
+            default_pair: PairProps::default(),
+            timestep: TimestepCheck::default(),
+        }
+    }
+}
+
+/// A new particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleSpec {
+    pub position: V3,
+    pub velocity: V3,
+    pub omega: V3,
+    pub radius: f64,
+    pub material: u32,
+}
+
+impl ParticleSpec {
+    pub fn at(position: V3, radius: f64, material: u32) -> ParticleSpec {
+        ParticleSpec {
+            position,
+            velocity: V3::ZERO,
+            omega: V3::ZERO,
+            radius,
+            material,
+        }
+    }
+}
+
+/// A particle removed at an outlet.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Removed {
+    pub id: u32,
+    pub step: u64,
+    pub position: V3,
+    pub velocity: V3,
+}
+
+/// Energies of the system (J).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    pub kinetic_translational: f64,
+    pub kinetic_rotational: f64,
+    /// −Σ m g·x (zero reference at the origin).
+    pub potential_gravity: f64,
+    /// Elastic energy stored in contact springs (normal, tangential, rolling).
+    pub elastic: f64,
+}
+
+impl Energy {
+    pub fn kinetic(&self) -> f64 {
+        self.kinetic_translational + self.kinetic_rotational
+    }
+    pub fn total(&self) -> f64 {
+        self.kinetic() + self.potential_gravity + self.elastic
+    }
+}
+
+/// Counters of the last steps, for reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Stats {
+    pub list_builds: u64,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PairOut {
+    pub(crate) f: V3,
+    pub(crate) ti: V3,
+    pub(crate) tj: V3,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct WallOut {
+    pub(crate) f: V3,
+    pub(crate) t: V3,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(crate) struct Grid {
+    pub(crate) lo: V3,
+    pub(crate) inv_cell: f64,
+    pub(crate) nx: u32,
+    pub(crate) ny: u32,
+    pub(crate) nz: u32,
+}
+
+impl Grid {
+    #[inline(always)]
+    fn coords(&self, x: V3) -> (u32, u32, u32) {
+        let c = |v: f64, lo: f64, n: u32| -> u32 {
+            let f = math::floor((v - lo) * self.inv_cell);
+            if f <= 0.0 {
+                0
+            } else if f >= (n - 1) as f64 {
+                n - 1
+            } else {
+                f as u32
+            }
+        };
+        (
+            c(x.x, self.lo.x, self.nx),
+            c(x.y, self.lo.y, self.ny),
+            c(x.z, self.lo.z, self.nz),
+        )
+    }
+    #[inline(always)]
+    fn index(&self, c: (u32, u32, u32)) -> u32 {
+        c.0 + self.nx * (c.1 + self.ny * c.2)
+    }
+}
+
+/// Verlet-list storage (compressed rows by owner particle). Two of these are kept and swapped at
+/// each rebuild so that history can be carried from the old list to the new one.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(crate) struct Lists {
+    /// Row starts of owner particles, len n + 1.
+    pub(crate) pair_start: Vec<u32>,
+    pub(crate) pair_i: Vec<u32>,
+    pub(crate) pair_j: Vec<u32>,
+    /// `stride` values per pair.
+    pub(crate) pair_hist: Vec<f64>,
+    pub(crate) wall_start: Vec<u32>,
+    pub(crate) wall_p: Vec<u32>,
+    pub(crate) wall_w: Vec<u32>,
+    pub(crate) wall_hist: Vec<f64>,
+}
+
+impl Lists {
+    fn with_capacity(c: &Capacity, stride: usize) -> Lists {
+        let n = c.particles as usize + 1;
+        Lists {
+            pair_start: Vec::with_capacity(n),
+            pair_i: Vec::with_capacity(c.pairs as usize),
+            pair_j: Vec::with_capacity(c.pairs as usize),
+            pair_hist: Vec::with_capacity(c.pairs as usize * stride),
+            wall_start: Vec::with_capacity(n),
+            wall_p: Vec::with_capacity(c.wall_contacts as usize),
+            wall_w: Vec::with_capacity(c.wall_contacts as usize),
+            wall_hist: Vec::with_capacity(c.wall_contacts as usize * stride),
+        }
+    }
+    fn clear(&mut self) {
+        self.pair_start.clear();
+        self.pair_i.clear();
+        self.pair_j.clear();
+        self.pair_hist.clear();
+        self.wall_start.clear();
+        self.wall_p.clear();
+        self.wall_w.clear();
+        self.wall_hist.clear();
+    }
+}
+
+/// Buffers that hold no state between steps (rebuilt, never serialised).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    pub(crate) back: Lists,
+    pub(crate) pair_out: Vec<PairOut>,
+    pub(crate) wall_out: Vec<WallOut>,
+    pub(crate) rev_start: Vec<u32>,
+    pub(crate) rev_k: Vec<u32>,
+    pub(crate) cell_start: Vec<u32>,
+    pub(crate) cell_of: Vec<u32>,
+    pub(crate) perm: Vec<u32>,
+    pub(crate) tmp_v3: Vec<V3>,
+    pub(crate) tmp_f64: Vec<f64>,
+    pub(crate) tmp_u32: Vec<u32>,
+    pub(crate) pending_removal: Vec<u32>,
+    pub(crate) wall_force: Vec<V3>,
+    pub(crate) wall_offset: Vec<V3>,
+    pub(crate) wall_velocity: Vec<V3>,
+}
+
+/// A DEM world of spheres.
+#[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct World {
+    pub(crate) cfg: WorldConfig,
+    pub(crate) materials: MaterialTable,
+    pub(crate) walls: Vec<Wall>,
+    pub(crate) grid: Grid,
+    pub(crate) step: u64,
+    pub(crate) next_id: u32,
+    pub(crate) stride: u32,
+    // Per particle (structure of arrays), in storage order (sorted by cell at each rebuild).
+    pub(crate) id: Vec<u32>,
+    pub(crate) material: Vec<u32>,
+    pub(crate) radius: Vec<f64>,
+    pub(crate) mass: Vec<f64>,
+    pub(crate) inv_mass: Vec<f64>,
+    pub(crate) inv_inertia: Vec<f64>,
+    pub(crate) pos: Vec<V3>,
+    pub(crate) vel: Vec<V3>,
+    pub(crate) omega: Vec<V3>,
+    pub(crate) force: Vec<V3>,
+    pub(crate) torque: Vec<V3>,
+    pub(crate) ext_force: Vec<V3>,
+    pub(crate) ext_torque: Vec<V3>,
+    /// Positions at the last list build.
+    pub(crate) pos0: Vec<V3>,
+    /// Wall offsets at the last list build.
+    pub(crate) wall_off0: Vec<V3>,
+    pub(crate) lists: Lists,
+    pub(crate) lists_valid: bool,
+    pub(crate) forces_valid: bool,
+    pub(crate) dt_checked: bool,
+    pub(crate) poisoned: bool,
+    pub(crate) removed_total: u64,
+    pub(crate) removed_log: Vec<Removed>,
+    pub(crate) removed_log_overflow: u64,
+    pub(crate) stats: Stats,
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub(crate) scratch: Scratch,
+}
+
+const FORWARD: [(i32, i32, i32); 13] = [
+    (1, 0, 0),
+    (-1, 1, 0),
+    (0, 1, 0),
+    (1, 1, 0),
+    (-1, -1, 1),
+    (0, -1, 1),
+    (1, -1, 1),
+    (-1, 0, 1),
+    (0, 0, 1),
+    (1, 0, 1),
+    (-1, 1, 1),
+    (0, 1, 1),
+    (1, 1, 1),
+];
+
+fn check_v3(field: &'static str, v: V3, id: Option<u32>) -> Result<V3> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::NonFinite { field, id })
+    }
+}
+
+fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32], tmp: &mut Vec<T>) {
+    tmp.clear();
+    for &p in perm {
+        tmp.push(v[p as usize]);
+    }
+    core::mem::swap(v, tmp);
+}
+
+impl World {
+    /// Create an empty world. All memory is reserved here; stepping never allocates.
+    pub fn new(cfg: WorldConfig) -> Result<World> {
+        positive("time step dt", cfg.dt)?;
+        positive("skin", cfg.skin)?;
+        positive("max_radius", cfg.max_radius)?;
+        check_v3("gravity", cfg.gravity, None)?;
+        check_v3("domain lower corner", cfg.domain_lo, None)?;
+        check_v3("domain upper corner", cfg.domain_hi, None)?;
+        let ext = cfg.domain_hi - cfg.domain_lo;
+        for e in [ext.x, ext.y, ext.z] {
+            positive("domain extent (hi - lo)", e)?;
+        }
+        positive("timestep rayleigh_fraction", cfg.timestep.rayleigh_fraction)?;
+        positive(
+            "timestep collision_fraction",
+            cfg.timestep.collision_fraction,
+        )?;
+        positive(
+            "characteristic velocity",
+            cfg.timestep.characteristic_velocity,
+        )?;
+        cfg.contact.validate()?;
+        cfg.default_pair.validate()?;
+        if cfg.capacity.particles == 0 || cfg.capacity.particles > (u32::MAX - 1) / 2 {
+            return Err(Error::InvalidParameter {
+                what: "particle capacity",
+                value: cfg.capacity.particles as f64,
+                valid: "1 ..= 2^31 - 1",
+            });
+        }
+        let cell = 2.0 * cfg.max_radius + cfg.skin;
+        let dims = |e: f64| -> f64 { math::max(1.0, math::ceil(e / cell)) };
+        let (nx, ny, nz) = (dims(ext.x), dims(ext.y), dims(ext.z));
+        let ncells = nx * ny * nz;
+        if ncells > cfg.capacity.cells as f64 {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Cells,
+                capacity: cfg.capacity.cells as u64,
+                needed: if ncells < 1.8e19 {
+                    ncells as u64
+                } else {
+                    u64::MAX
+                },
+            });
+        }
+        let grid = Grid {
+            lo: cfg.domain_lo,
+            inv_cell: 1.0 / cell,
+            nx: nx as u32,
+            ny: ny as u32,
+            nz: nz as u32,
+        };
+        let materials = MaterialTable::new(cfg.capacity.materials, cfg.default_pair)?;
+        let stride = cfg.contact.history_len().max(1) as u32;
+        let n = cfg.capacity.particles as usize;
+        let mut w = World {
+            cfg,
+            materials,
+            walls: Vec::with_capacity(cfg.capacity.walls as usize),
+            grid,
+            step: 0,
+            next_id: 0,
+            stride,
+            id: Vec::with_capacity(n),
+            material: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+            mass: Vec::with_capacity(n),
+            inv_mass: Vec::with_capacity(n),
+            inv_inertia: Vec::with_capacity(n),
+            pos: Vec::with_capacity(n),
+            vel: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            force: Vec::with_capacity(n),
+            torque: Vec::with_capacity(n),
+            ext_force: Vec::with_capacity(n),
+            ext_torque: Vec::with_capacity(n),
+            pos0: Vec::with_capacity(n),
+            wall_off0: Vec::with_capacity(cfg.capacity.walls as usize),
+            lists: Lists::with_capacity(&cfg.capacity, stride as usize),
+            lists_valid: false,
+            forces_valid: false,
+            dt_checked: false,
+            poisoned: false,
+            removed_total: 0,
+            removed_log: Vec::with_capacity(cfg.capacity.removal_log as usize),
+            removed_log_overflow: 0,
+            stats: Stats::default(),
+            scratch: Scratch::default(),
+        };
+        w.lists.pair_start.push(0);
+        w.lists.wall_start.push(0);
+        w.alloc_scratch();
+        Ok(w)
+    }
+
+    pub(crate) fn alloc_scratch(&mut self) {
+        let c = self.cfg.capacity;
+        let n = c.particles as usize;
+        let ncells = (self.grid.nx * self.grid.ny * self.grid.nz) as usize;
+        let s = &mut self.scratch;
+        s.back = Lists::with_capacity(&c, self.stride as usize);
+        s.pair_out = Vec::with_capacity(c.pairs as usize);
+        s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
+        s.rev_start = Vec::with_capacity(n + 1);
+        s.rev_k = Vec::with_capacity(c.pairs as usize);
+        s.cell_start = Vec::with_capacity(ncells + 1);
+        s.cell_of = Vec::with_capacity(n);
+        s.perm = Vec::with_capacity(n);
+        s.tmp_v3 = Vec::with_capacity(n);
+        s.tmp_f64 = Vec::with_capacity(n);
+        s.tmp_u32 = Vec::with_capacity(n);
+        s.pending_removal = Vec::with_capacity(n);
+        s.wall_force = Vec::with_capacity(c.walls as usize);
+        s.wall_offset = Vec::with_capacity(c.walls as usize);
+        s.wall_velocity = Vec::with_capacity(c.walls as usize);
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Building the scene
+    // ----------------------------------------------------------------------------------------
+
+    /// Add a material; returns its index.
+    pub fn add_material(&mut self, m: Material) -> Result<u32> {
+        let model = self.cfg.contact;
+        let i = self.materials.add(m, &model)?;
+        self.dt_checked = false;
+        Ok(i)
+    }
+
+    /// Set the pair properties of materials `a` and `b` (symmetric).
+    pub fn set_pair(&mut self, a: u32, b: u32, p: PairProps) -> Result<()> {
+        let model = self.cfg.contact;
+        self.materials.set_pair(a, b, p, &model)
+    }
+
+    /// Add a wall; returns its index.
+    pub fn add_wall(&mut self, wall: Wall) -> Result<u32> {
+        let shape = wall.shape.normalized()?;
+        let mat = self.materials.get(wall.material)?;
+        let _ = mat;
+        let mo = wall.motion;
+        check_v3("wall velocity", mo.velocity, None)?;
+        if mo.start.is_nan() || mo.end.is_nan() || mo.end < mo.start {
+            return Err(Error::InvalidParameter {
+                what: "wall motion window",
+                value: mo.end - mo.start,
+                valid: "start <= end, not NaN",
+            });
+        }
+        if self.walls.len() >= self.cfg.capacity.walls as usize {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Walls,
+                capacity: self.cfg.capacity.walls as u64,
+                needed: self.walls.len() as u64 + 1,
+            });
+        }
+        self.walls.push(Wall { shape, ..wall });
+        self.wall_off0.push(V3::ZERO);
+        self.scratch.wall_force.push(V3::ZERO);
+        self.lists_valid = false;
+        self.forces_valid = false;
+        self.dt_checked = false;
+        Ok(self.walls.len() as u32 - 1)
+    }
+
+    /// Add a particle; returns its id (ids are stable and never reused).
+    pub fn add_particle(&mut self, p: ParticleSpec) -> Result<u32> {
+        let id = self.next_id;
+        check_v3("position", p.position, Some(id))?;
+        check_v3("velocity", p.velocity, Some(id))?;
+        check_v3("angular velocity", p.omega, Some(id))?;
+        if p.radius.is_nan() || p.radius.is_infinite() {
+            return Err(Error::NonFinite {
+                field: "radius",
+                id: Some(id),
+            });
+        }
+        if p.radius <= 0.0 {
+            return Err(Error::InvalidParameter {
+                what: "particle radius",
+                value: p.radius,
+                valid: "> 0",
+            });
+        }
+        if p.radius > self.cfg.max_radius {
+            return Err(Error::InvalidParameter {
+                what: "particle radius (larger than the world's max_radius)",
+                value: p.radius,
+                valid: "<= max_radius set at creation",
+            });
+        }
+        let m = *self.materials.get(p.material)?;
+        if m.rigid {
+            return Err(Error::Unsupported {
+                what: "a particle of a rigid material",
+            });
+        }
+        if !self.inside(p.position) {
+            return Err(self.out_of_domain(id, p.position));
+        }
+        if self.len() >= self.cfg.capacity.particles as usize {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Particles,
+                capacity: self.cfg.capacity.particles as u64,
+                needed: self.len() as u64 + 1,
+            });
+        }
+        if self.next_id == u32::MAX {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Particles,
+                capacity: u32::MAX as u64,
+                needed: u32::MAX as u64 + 1,
+            });
+        }
+        let r = p.radius;
+        let mass = m.density * (4.0 / 3.0) * math::PI * r * r * r;
+        let inertia = 0.4 * mass * r * r;
+        self.id.push(id);
+        self.material.push(p.material);
+        self.radius.push(r);
+        self.mass.push(mass);
+        self.inv_mass.push(1.0 / mass);
+        self.inv_inertia.push(1.0 / inertia);
+        self.pos.push(p.position);
+        self.vel.push(p.velocity);
+        self.omega.push(p.omega);
+        self.force.push(self.cfg.gravity * mass);
+        self.torque.push(V3::ZERO);
+        self.ext_force.push(V3::ZERO);
+        self.ext_torque.push(V3::ZERO);
+        self.pos0.push(p.position);
+        let lp = *self.lists.pair_start.last().unwrap_or(&0);
+        self.lists.pair_start.push(lp);
+        let lw = *self.lists.wall_start.last().unwrap_or(&0);
+        self.lists.wall_start.push(lw);
+        self.next_id += 1;
+        self.lists_valid = false;
+        self.forces_valid = false;
+        self.dt_checked = false;
+        Ok(id)
+    }
+
+    fn inside(&self, x: V3) -> bool {
+        let lo = self.cfg.domain_lo;
+        let hi = self.cfg.domain_hi;
+        x.x >= lo.x && x.x <= hi.x && x.y >= lo.y && x.y <= hi.y && x.z >= lo.z && x.z <= hi.z
+    }
+
+    fn out_of_domain(&self, id: u32, x: V3) -> Error {
+        Error::OutOfDomain {
+            id,
+            position: x.to_array(),
+            lo: self.cfg.domain_lo.to_array(),
+            hi: self.cfg.domain_hi.to_array(),
+        }
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Access
+    // ----------------------------------------------------------------------------------------
+
+    pub fn config(&self) -> &WorldConfig {
+        &self.cfg
+    }
+    pub fn materials(&self) -> &MaterialTable {
+        &self.materials
+    }
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.cfg.dt
+    }
+    pub fn dt(&self) -> f64 {
+        self.cfg.dt
+    }
+    pub fn ids(&self) -> &[u32] {
+        &self.id
+    }
+    pub fn particle_materials(&self) -> &[u32] {
+        &self.material
+    }
+    pub fn radii(&self) -> &[f64] {
+        &self.radius
+    }
+    pub fn masses(&self) -> &[f64] {
+        &self.mass
+    }
+    pub fn positions(&self) -> &[V3] {
+        &self.pos
+    }
+    pub fn velocities(&self) -> &[V3] {
+        &self.vel
+    }
+    pub fn omegas(&self) -> &[V3] {
+        &self.omega
+    }
+    /// Total force on each particle at the last evaluation (contacts + gravity + external).
+    pub fn forces(&self) -> &[V3] {
+        &self.force
+    }
+    pub fn torques(&self) -> &[V3] {
+        &self.torque
+    }
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+    /// Particles removed at outlets so far (exact count).
+    pub fn removed_total(&self) -> u64 {
+        self.removed_total
+    }
+    /// The first removals, individually (up to `capacity.removal_log`).
+    pub fn removed_log(&self) -> &[Removed] {
+        &self.removed_log
+    }
+    /// Removals that were counted but did not fit the log.
+    pub fn removed_log_overflow(&self) -> u64 {
+        self.removed_log_overflow
+    }
+    pub fn is_poisoned(&self) -> bool {
+        self.poisoned
+    }
+
+    /// Storage index of particle `id` (storage order changes at list rebuilds).
+    pub fn index_of(&self, id: u32) -> Result<usize> {
+        self.id
+            .iter()
+            .position(|&x| x == id)
+            .ok_or(Error::BadId { id })
+    }
+
+    /// Set the external force and torque on the particle at storage index `i` (kept until
+    /// changed). The fluid coupling uses this.
+    pub fn set_external(&mut self, i: usize, force: V3, torque: V3) -> Result<()> {
+        if i >= self.len() {
+            return Err(Error::InvalidParameter {
+                what: "particle index",
+                value: i as f64,
+                valid: "< number of particles",
+            });
+        }
+        let id = self.id[i];
+        check_v3("external force", force, Some(id))?;
+        check_v3("external torque", torque, Some(id))?;
+        self.ext_force[i] = force;
+        self.ext_torque[i] = torque;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// Set velocity and angular velocity of the particle at storage index `i`.
+    pub fn set_velocity(&mut self, i: usize, v: V3, w: V3) -> Result<()> {
+        if i >= self.len() {
+            return Err(Error::InvalidParameter {
+                what: "particle index",
+                value: i as f64,
+                valid: "< number of particles",
+            });
+        }
+        let id = self.id[i];
+        check_v3("velocity", v, Some(id))?;
+        check_v3("angular velocity", w, Some(id))?;
+        self.vel[i] = v;
+        self.omega[i] = w;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// Force on each wall at the last evaluation (the reaction of the particles on it).
+    pub fn wall_forces(&self) -> &[V3] {
+        &self.scratch.wall_force
+    }
+
+    /// Offset of wall `w` at the current time.
+    pub fn wall_offset(&self, w: usize) -> V3 {
+        self.walls[w].motion.offset(self.time())
+    }
+
+    /// The critical steps of the present particles: (Rayleigh, collision time at the
+    /// characteristic velocity), minima over particles (and particle-wall pairs).
+    pub fn critical_steps(&self) -> (f64, f64) {
+        let v = self.cfg.timestep.characteristic_velocity;
+        let mut ray = f64::INFINITY;
+        let mut col = f64::INFINITY;
+        let mut last: Option<(u64, u32)> = None;
+        for i in 0..self.len() {
+            let key = (self.radius[i].to_bits(), self.material[i]);
+            if last == Some(key) {
+                continue;
+            }
+            last = Some(key);
+            let m = self.materials.materials()[self.material[i] as usize];
+            ray = math::min(ray, timestep::rayleigh(self.radius[i], &m));
+            let r = self.radius[i];
+            let mass = self.mass[i];
+            let c = self.materials.coeffs(self.material[i], self.material[i]);
+            col = math::min(
+                col,
+                timestep::collision_time(&self.cfg.contact, c.e_star, 0.5 * r, 0.5 * mass, v),
+            );
+            for w in &self.walls {
+                if let Ok(c) = self.materials.checked_coeffs(self.material[i], w.material) {
+                    col = math::min(
+                        col,
+                        timestep::collision_time(&self.cfg.contact, c.e_star, r, mass, v),
+                    );
+                }
+            }
+        }
+        (ray, col)
+    }
+
+    fn check_dt(&mut self) -> Result<()> {
+        if self.dt_checked {
+            return Ok(());
+        }
+        let t = self.cfg.timestep;
+        if !t.allow_unstable && !self.is_empty() {
+            let (ray, col) = self.critical_steps();
+            let dt = self.cfg.dt;
+            if dt > t.rayleigh_fraction * ray || dt > t.collision_fraction * col {
+                return Err(Error::UnstableTimestep {
+                    dt,
+                    rayleigh: ray,
+                    collision: col,
+                    rayleigh_fraction: t.rayleigh_fraction,
+                    collision_fraction: t.collision_fraction,
+                });
+            }
+        }
+        self.dt_checked = true;
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Stepping
+    // ----------------------------------------------------------------------------------------
+
+    /// Advance `n` steps.
+    pub fn run(&mut self, n: u64) -> Result<()> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Advance one step (velocity Verlet). On error the world is left as it was at the point of
+    /// failure and refuses further steps ([`Error::Poisoned`]); the time-step check is the
+    /// exception: it fails before anything moved and leaves the world usable.
+    pub fn step(&mut self) -> Result<()> {
+        if self.poisoned {
+            return Err(Error::Poisoned);
+        }
+        self.check_dt()?;
+        let r = self.step_inner();
+        if r.is_err() {
+            self.poisoned = true;
+        }
+        r
+    }
+
+    fn update_wall_kinematics(&mut self, t: f64) {
+        let s = &mut self.scratch;
+        s.wall_offset.clear();
+        s.wall_velocity.clear();
+        for w in &self.walls {
+            s.wall_offset.push(w.motion.offset(t));
+            s.wall_velocity.push(w.motion.velocity_at(t));
+        }
+    }
+
+    fn step_inner(&mut self) -> Result<()> {
+        if !self.lists_valid || !self.forces_valid {
+            self.update_wall_kinematics(self.time());
+            if !self.lists_valid {
+                self.rebuild()?;
+            }
+            self.compute_forces(0.0);
+            self.forces_valid = true;
+        }
+        let dt = self.cfg.dt;
+        let h = 0.5 * dt;
+        // Stage 1: half kick + drift (+ largest displacement since the last build, checks).
+        let (max_d2, first_bad, n_out) = {
+            let force = &self.force;
+            let torque = &self.torque;
+            let inv_mass = &self.inv_mass;
+            let inv_inertia = &self.inv_inertia;
+            let pos0 = &self.pos0;
+            let lo = self.cfg.domain_lo;
+            let hi = self.cfg.domain_hi;
+            par::chunks3_reduce(
+                &mut self.pos,
+                &mut self.vel,
+                &mut self.omega,
+                par::PARTICLE_CHUNK,
+                (0.0f64, u32::MAX, 0u32),
+                |ci, x, v, w| {
+                    let base = ci * par::PARTICLE_CHUNK;
+                    let mut md = 0.0f64;
+                    let mut bad = u32::MAX;
+                    let mut out = 0u32;
+                    for l in 0..x.len() {
+                        let i = base + l;
+                        let vi = v[l] + force[i] * (h * inv_mass[i]);
+                        let wi = w[l] + torque[i] * (h * inv_inertia[i]);
+                        let xi = x[l] + vi * dt;
+                        v[l] = vi;
+                        w[l] = wi;
+                        x[l] = xi;
+                        if !(xi.is_finite() && vi.is_finite() && wi.is_finite()) {
+                            if bad == u32::MAX {
+                                bad = i as u32;
+                            }
+                            continue;
+                        }
+                        if xi.x < lo.x
+                            || xi.x > hi.x
+                            || xi.y < lo.y
+                            || xi.y > hi.y
+                            || xi.z < lo.z
+                            || xi.z > hi.z
+                        {
+                            out += 1;
+                        }
+                        md = math::max(md, (xi - pos0[i]).norm2());
+                    }
+                    (md, bad, out)
+                },
+                |a, b| (math::max(a.0, b.0), a.1.min(b.1), a.2 + b.2),
+            )
+        };
+        if first_bad != u32::MAX {
+            let i = first_bad as usize;
+            let field = if !self.pos[i].is_finite() {
+                "position"
+            } else if !self.vel[i].is_finite() {
+                "velocity"
+            } else {
+                "angular velocity"
+            };
+            return Err(Error::NonFinite {
+                field,
+                id: Some(self.id[i]),
+            });
+        }
+        if n_out > 0 {
+            // Sequential pass (rare): report the first in storage order, or queue removals.
+            for i in 0..self.len() {
+                let x = self.pos[i];
+                if !self.inside(x) {
+                    match self.cfg.on_exit {
+                        ExitPolicy::Error => return Err(self.out_of_domain(self.id[i], x)),
+                        ExitPolicy::Remove => self.scratch.pending_removal.push(i as u32),
+                    }
+                }
+            }
+        }
+        self.step += 1;
+        let t = self.time();
+        self.update_wall_kinematics(t);
+        let half_skin = 0.5 * self.cfg.skin;
+        let mut rebuild =
+            max_d2 > half_skin * half_skin || !self.scratch.pending_removal.is_empty();
+        for (w, off) in self.scratch.wall_offset.iter().enumerate() {
+            if (*off - self.wall_off0[w]).norm2() > half_skin * half_skin {
+                rebuild = true;
+            }
+        }
+        if rebuild {
+            self.rebuild()?;
+        }
+        // Stage 3: forces at the new positions (half-step velocities), history advanced by dt.
+        self.compute_forces(dt);
+        // Stage 4: second half kick.
+        {
+            let force = &self.force;
+            let torque = &self.torque;
+            let inv_mass = &self.inv_mass;
+            let inv_inertia = &self.inv_inertia;
+            par::chunks2(
+                &mut self.vel,
+                par::PARTICLE_CHUNK,
+                &mut self.omega,
+                par::PARTICLE_CHUNK,
+                |ci, v, w| {
+                    let base = ci * par::PARTICLE_CHUNK;
+                    for l in 0..v.len() {
+                        let i = base + l;
+                        v[l] += force[i] * (h * inv_mass[i]);
+                        w[l] += torque[i] * (h * inv_inertia[i]);
+                    }
+                },
+            );
+        }
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Neighbour lists
+    // ----------------------------------------------------------------------------------------
+
+    /// Rebuild the Verlet lists: sort particles by cell (counting sort, stable), find pairs within
+    /// r_i + r_j + skin in the same and 13 forward cells, carry contact history over from the old
+    /// list, build wall lists, then apply the new order to all particle arrays. On a capacity
+    /// error nothing has been changed.
+    fn rebuild(&mut self) -> Result<()> {
+        let n = self.len();
+        let grid = self.grid;
+        let ncells = (grid.nx * grid.ny * grid.nz) as usize;
+        let skin = self.cfg.skin;
+        let stride = self.stride as usize;
+        let s = &mut self.scratch;
+        // Cell of each particle; removed ones get u32::MAX.
+        s.cell_of.clear();
+        for i in 0..n {
+            s.cell_of.push(grid.index(grid.coords(self.pos[i])));
+        }
+        for &i in &s.pending_removal {
+            s.cell_of[i as usize] = u32::MAX;
+        }
+        // Counting sort (stable).
+        s.cell_start.clear();
+        s.cell_start.resize(ncells + 1, 0);
+        for &c in &s.cell_of {
+            if c != u32::MAX {
+                s.cell_start[c as usize + 1] += 1;
+            }
+        }
+        for c in 0..ncells {
+            s.cell_start[c + 1] += s.cell_start[c];
+        }
+        let n_new = s.cell_start[ncells] as usize;
+        s.perm.clear();
+        s.perm.resize(n_new, 0);
+        s.tmp_u32.clear();
+        s.tmp_u32.extend_from_slice(&s.cell_start[..ncells]);
+        for (i, &c) in s.cell_of.iter().enumerate() {
+            if c != u32::MAX {
+                let slot = &mut s.tmp_u32[c as usize];
+                s.perm[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+        }
+        // Build new lists into the back buffers, in new index space.
+        let old = &self.lists;
+        let back = &mut s.back;
+        back.clear();
+        let cap_pairs = self.cfg.capacity.pairs as usize;
+        let cap_walls = self.cfg.capacity.wall_contacts as usize;
+        let mut needed_pairs = 0usize;
+        let mut needed_walls = 0usize;
+        for p in 0..n_new {
+            let io = s.perm[p] as usize;
+            let xi = self.pos[io];
+            let ri = self.radius[io];
+            back.pair_start.push(back.pair_i.len() as u32);
+            back.wall_start.push(back.wall_p.len() as u32);
+            let c = s.cell_of[io];
+            let cc = grid.coords(xi);
+            // Same cell, later particles; then the 13 forward cells.
+            let mut visit = |q0: usize, q1: usize, back: &mut Lists| {
+                for q in q0..q1 {
+                    let jo = s.perm[q] as usize;
+                    let d = self.pos[jo] - xi;
+                    let cut = ri + self.radius[jo] + skin;
+                    if d.norm2() < cut * cut {
+                        needed_pairs += 1;
+                        if back.pair_i.len() >= cap_pairs {
+                            continue;
+                        }
+                        back.pair_i.push(p as u32);
+                        back.pair_j.push(q as u32);
+                        // Carry history: same orientation in io's old row, or reversed in jo's.
+                        let mut found = false;
+                        let (a, b) = (old.pair_start[io] as usize, old.pair_start[io + 1] as usize);
+                        for k in a..b {
+                            if old.pair_j[k] as usize == jo {
+                                back.pair_hist.extend_from_slice(
+                                    &old.pair_hist[k * stride..(k + 1) * stride],
+                                );
+                                found = true;
+                                break;
+                            }
+                        }
+                        if !found {
+                            let (a, b) =
+                                (old.pair_start[jo] as usize, old.pair_start[jo + 1] as usize);
+                            for k in a..b {
+                                if old.pair_j[k] as usize == io {
+                                    for h in &old.pair_hist[k * stride..(k + 1) * stride] {
+                                        back.pair_hist.push(-*h);
+                                    }
+                                    found = true;
+                                    break;
+                                }
+                            }
+                        }
+                        if !found {
+                            back.pair_hist.extend(core::iter::repeat_n(0.0, stride));
+                        }
+                    }
+                }
+            };
+            let cend = s.cell_start[c as usize + 1] as usize;
+            visit(p + 1, cend, back);
+            for &(dx, dy, dz) in FORWARD.iter() {
+                let x = cc.0 as i32 + dx;
+                let y = cc.1 as i32 + dy;
+                let z = cc.2 as i32 + dz;
+                if x < 0
+                    || y < 0
+                    || z < 0
+                    || x >= grid.nx as i32
+                    || y >= grid.ny as i32
+                    || z >= grid.nz as i32
+                {
+                    continue;
+                }
+                let cn = grid.index((x as u32, y as u32, z as u32)) as usize;
+                visit(
+                    s.cell_start[cn] as usize,
+                    s.cell_start[cn + 1] as usize,
+                    back,
+                );
+            }
+            // Walls.
+            for (w, wall) in self.walls.iter().enumerate() {
+                let (_, sd) = wall.shape.closest(xi, s.wall_offset[w]);
+                if sd < ri + skin {
+                    needed_walls += 1;
+                    if back.wall_p.len() >= cap_walls {
+                        continue;
+                    }
+                    back.wall_p.push(p as u32);
+                    back.wall_w.push(w as u32);
+                    let (a, b) = (old.wall_start[io] as usize, old.wall_start[io + 1] as usize);
+                    let mut found = false;
+                    for k in a..b {
+                        if old.wall_w[k] as usize == w {
+                            back.wall_hist
+                                .extend_from_slice(&old.wall_hist[k * stride..(k + 1) * stride]);
+                            found = true;
+                            break;
+                        }
+                    }
+                    if !found {
+                        back.wall_hist.extend(core::iter::repeat_n(0.0, stride));
+                    }
+                }
+            }
+        }
+        if needed_pairs > cap_pairs {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Pairs,
+                capacity: cap_pairs as u64,
+                needed: needed_pairs as u64,
+            });
+        }
+        if needed_walls > cap_walls {
+            return Err(Error::Capacity {
+                kind: CapacityKind::WallContacts,
+                capacity: cap_walls as u64,
+                needed: needed_walls as u64,
+            });
+        }
+        back.pair_start.push(back.pair_i.len() as u32);
+        back.wall_start.push(back.wall_p.len() as u32);
+        // Success: log removals, apply the permutation, swap lists.
+        for &i in &s.pending_removal {
+            let i = i as usize;
+            self.removed_total += 1;
+            let r = Removed {
+                id: self.id[i],
+                step: self.step,
+                position: self.pos[i],
+                velocity: self.vel[i],
+            };
+            if self.removed_log.len() < self.cfg.capacity.removal_log as usize {
+                self.removed_log.push(r);
+            } else {
+                self.removed_log_overflow += 1;
+            }
+        }
+        s.pending_removal.clear();
+        let perm = &s.perm;
+        permute(&mut self.id, perm, &mut s.tmp_u32);
+        permute(&mut self.material, perm, &mut s.tmp_u32);
+        permute(&mut self.radius, perm, &mut s.tmp_f64);
+        permute(&mut self.mass, perm, &mut s.tmp_f64);
+        permute(&mut self.inv_mass, perm, &mut s.tmp_f64);
+        permute(&mut self.inv_inertia, perm, &mut s.tmp_f64);
+        permute(&mut self.pos, perm, &mut s.tmp_v3);
+        permute(&mut self.vel, perm, &mut s.tmp_v3);
+        permute(&mut self.omega, perm, &mut s.tmp_v3);
+        permute(&mut self.force, perm, &mut s.tmp_v3);
+        permute(&mut self.torque, perm, &mut s.tmp_v3);
+        permute(&mut self.ext_force, perm, &mut s.tmp_v3);
+        permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
+        self.pos0.clear();
+        self.pos0.extend_from_slice(&self.pos);
+        self.wall_off0.clear();
+        self.wall_off0.extend_from_slice(&s.wall_offset);
+        core::mem::swap(&mut self.lists, &mut s.back);
+        self.build_reverse();
+        self.lists_valid = true;
+        self.stats.list_builds += 1;
+        Ok(())
+    }
+
+    /// The transpose of the pair list: for each particle, the pairs where it is the partner,
+    /// in increasing pair order.
+    pub(crate) fn build_reverse(&mut self) {
+        let n = self.len();
+        let s = &mut self.scratch;
+        s.rev_start.clear();
+        s.rev_start.resize(n + 1, 0);
+        for &j in &self.lists.pair_j {
+            s.rev_start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            s.rev_start[i + 1] += s.rev_start[i];
+        }
+        s.rev_k.clear();
+        s.rev_k.resize(self.lists.pair_j.len(), 0);
+        s.tmp_u32.clear();
+        s.tmp_u32.extend_from_slice(&s.rev_start[..n]);
+        for (k, &j) in self.lists.pair_j.iter().enumerate() {
+            let slot = &mut s.tmp_u32[j as usize];
+            s.rev_k[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+        s.pair_out.clear();
+        s.pair_out
+            .resize(self.lists.pair_i.len(), PairOut::default());
+        s.wall_out.clear();
+        s.wall_out
+            .resize(self.lists.wall_p.len(), WallOut::default());
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Forces
+    // ----------------------------------------------------------------------------------------
+
+    #[inline(always)]
+    pub(crate) fn pair_geom(&self, i: usize, j: usize) -> Option<(Geom, f64, f64)> {
+        let d = self.pos[j] - self.pos[i];
+        let ri = self.radius[i];
+        let rj = self.radius[j];
+        let sum = ri + rj;
+        let d2 = d.norm2();
+        if d2 >= sum * sum {
+            return None;
+        }
+        let dist = math::sqrt(d2);
+        let n = if dist > 0.0 { d * (1.0 / dist) } else { V3::Z };
+        let delta = sum - dist;
+        let mi = self.mass[i];
+        let mj = self.mass[j];
+        let model = &self.cfg.contact;
+        let i_roll = if model.rolling == Rolling::ElasticPlastic {
+            let a = 1.4 * mi * ri * ri;
+            let b = 1.4 * mj * rj * rj;
+            a * b / (a + b)
+        } else {
+            0.0
+        };
+        let area = if model.cohesion == Cohesion::Sjkr && dist > 0.0 {
+            let x = (d2 + ri * ri - rj * rj) / (2.0 * dist);
+            math::PI * math::max(0.0, ri * ri - x * x)
+        } else {
+            0.0
+        };
+        Some((
+            Geom {
+                n,
+                delta,
+                r_star: ri * rj / sum,
+                m_star: mi * mj / (mi + mj),
+                i_roll,
+                area,
+            },
+            ri - 0.5 * delta,
+            rj - 0.5 * delta,
+        ))
+    }
+
+    #[inline(always)]
+    pub(crate) fn wall_geom(&self, p: usize, w: usize, off: V3) -> Option<(Geom, f64)> {
+        let r = self.radius[p];
+        let (n, sd) = self.walls[w].shape.closest(self.pos[p], off);
+        if sd >= r {
+            return None;
+        }
+        let delta = r - sd;
+        let m = self.mass[p];
+        let model = &self.cfg.contact;
+        let area = if model.cohesion == Cohesion::Sjkr {
+            let x = r - math::min(delta, r);
+            math::PI * (r * r - x * x)
+        } else {
+            0.0
+        };
+        Some((
+            Geom {
+                n,
+                delta,
+                r_star: r,
+                m_star: m,
+                i_roll: 1.4 * m * r * r,
+                area,
+            },
+            r - 0.5 * delta,
+        ))
+    }
+
+    /// Evaluate all contact forces and gather them per particle (fixed order: own pairs in list
+    /// order, then pairs as partner in pair order, then walls in list order).
+    fn compute_forces(&mut self, dt_hist: f64) {
+        let stride = self.stride as usize;
+        let hl = self.cfg.contact.history_len();
+        let model = self.cfg.contact;
+        // Pair kernel.
+        {
+            let mut pair_out = core::mem::take(&mut self.scratch.pair_out);
+            let mut hist = core::mem::take(&mut self.lists.pair_hist);
+            {
+                let this = &*self;
+                par::chunks2(
+                    &mut pair_out,
+                    par::CONTACT_CHUNK,
+                    &mut hist,
+                    par::CONTACT_CHUNK * stride,
+                    |ci, out, hist| {
+                        let base = ci * par::CONTACT_CHUNK;
+                        for l in 0..out.len() {
+                            let k = base + l;
+                            let i = this.lists.pair_i[k] as usize;
+                            let j = this.lists.pair_j[k] as usize;
+                            let h = &mut hist[l * stride..l * stride + hl];
+                            match this.pair_geom(i, j) {
+                                None => {
+                                    for x in h.iter_mut() {
+                                        *x = 0.0;
+                                    }
+                                    out[l] = PairOut::default();
+                                }
+                                Some((g, ai, aj)) => {
+                                    let n = g.n;
+                                    let vi = this.vel[i] + this.omega[i].cross(n * ai);
+                                    let vj = this.vel[j] + this.omega[j].cross(n * (-aj));
+                                    let w_rel = this.omega[i] - this.omega[j];
+                                    let c =
+                                        this.materials.coeffs(this.material[i], this.material[j]);
+                                    let o =
+                                        contact_force(&model, c, &g, vj - vi, w_rel, h, dt_hist);
+                                    let nf = n.cross(o.force);
+                                    out[l] = PairOut {
+                                        f: o.force,
+                                        ti: nf * ai + o.roll,
+                                        tj: nf * aj - o.roll,
+                                    };
+                                }
+                            }
+                        }
+                    },
+                );
+            }
+            self.scratch.pair_out = pair_out;
+            self.lists.pair_hist = hist;
+        }
+        // Wall kernel.
+        {
+            let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
+            let mut hist = core::mem::take(&mut self.lists.wall_hist);
+            {
+                let this = &*self;
+                par::chunks2(
+                    &mut wall_out,
+                    par::CONTACT_CHUNK,
+                    &mut hist,
+                    par::CONTACT_CHUNK * stride,
+                    |ci, out, hist| {
+                        let base = ci * par::CONTACT_CHUNK;
+                        for l in 0..out.len() {
+                            let k = base + l;
+                            let p = this.lists.wall_p[k] as usize;
+                            let w = this.lists.wall_w[k] as usize;
+                            let h = &mut hist[l * stride..l * stride + hl];
+                            let off = this.scratch.wall_offset[w];
+                            match this.wall_geom(p, w, off) {
+                                None => {
+                                    for x in h.iter_mut() {
+                                        *x = 0.0;
+                                    }
+                                    out[l] = WallOut::default();
+                                }
+                                Some((g, a)) => {
+                                    let n = g.n;
+                                    let vp = this.vel[p] + this.omega[p].cross(n * a);
+                                    let vw = this.scratch.wall_velocity[w];
+                                    let wall_mat = this.walls[w].material;
+                                    let c = this.materials.coeffs(this.material[p], wall_mat);
+                                    let o = contact_force(
+                                        &model,
+                                        c,
+                                        &g,
+                                        vw - vp,
+                                        this.omega[p],
+                                        h,
+                                        dt_hist,
+                                    );
+                                    out[l] = WallOut {
+                                        f: o.force,
+                                        t: n.cross(o.force) * a + o.roll,
+                                    };
+                                }
+                            }
+                        }
+                    },
+                );
+            }
+            self.scratch.wall_out = wall_out;
+            self.lists.wall_hist = hist;
+        }
+        // Gather.
+        {
+            let g = self.cfg.gravity;
+            let mass = &self.mass;
+            let ext_f = &self.ext_force;
+            let ext_t = &self.ext_torque;
+            let lists = &self.lists;
+            let s = &self.scratch;
+            par::chunks2(
+                &mut self.force,
+                par::PARTICLE_CHUNK,
+                &mut self.torque,
+                par::PARTICLE_CHUNK,
+                |ci, fo, to| {
+                    let base = ci * par::PARTICLE_CHUNK;
+                    for l in 0..fo.len() {
+                        let i = base + l;
+                        let mut f = g * mass[i] + ext_f[i];
+                        let mut t = ext_t[i];
+                        for k in lists.pair_start[i]..lists.pair_start[i + 1] {
+                            let o = &s.pair_out[k as usize];
+                            f += o.f;
+                            t += o.ti;
+                        }
+                        for r in s.rev_start[i]..s.rev_start[i + 1] {
+                            let o = &s.pair_out[s.rev_k[r as usize] as usize];
+                            f -= o.f;
+                            t += o.tj;
+                        }
+                        for k in lists.wall_start[i]..lists.wall_start[i + 1] {
+                            let o = &s.wall_out[k as usize];
+                            f += o.f;
+                            t += o.t;
+                        }
+                        fo[l] = f;
+                        to[l] = t;
+                    }
+                },
+            );
+        }
+        // Wall reactions (sequential, list order).
+        let s = &mut self.scratch;
+        for f in s.wall_force.iter_mut() {
+            *f = V3::ZERO;
+        }
+        for (k, o) in s.wall_out.iter().enumerate() {
+            let w = self.lists.wall_w[k] as usize;
+            s.wall_force[w] -= o.f;
+        }
+    }
+}

@@ -1,0 +1,50 @@
+//! Shared helpers for the integration tests: small worlds built directly through the core API.
+#![allow(dead_code)]
+
+use tsubu_core::*;
+
+/// A world with one material `m` (index 0) and gravity off, for `n` particles of radius up to
+/// `rmax`, in a cube of half-size `half` around the origin.
+pub fn world(
+    dt: f64,
+    rmax: f64,
+    half: f64,
+    n: u32,
+    model: ContactModel,
+    pair: PairProps,
+    m: Material,
+) -> World {
+    let mut cfg = WorldConfig::new(
+        dt,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, half),
+        rmax,
+        n,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.contact = model;
+    cfg.default_pair = pair;
+    let mut w = World::new(cfg).expect("world");
+    w.add_material(m).expect("material");
+    w
+}
+
+pub fn hertz_elastic() -> ContactModel {
+    ContactModel {
+        tangential: Tangential::None,
+        ..ContactModel::default()
+    }
+}
+
+pub fn pair(e: f64, mu: f64) -> PairProps {
+    PairProps {
+        restitution: e,
+        friction: mu,
+        ..PairProps::default()
+    }
+}
+
+/// Relative error.
+pub fn rel(a: f64, b: f64) -> f64 {
+    ((a - b) / b).abs()
+}
