@@ -3,7 +3,9 @@
 //!
 //! Every wall answers one geometric question: the closest point of its surface to a particle
 //! centre, as a unit normal `n` (from the centre towards the wall) and a signed distance `s`
-//! (negative when the centre has crossed a one-sided surface). The overlap is `δ = r − s`.
+//! (negative when the centre has crossed the one-sided infinite plane). The overlap is
+//! `δ = r − s`. Rectangles, disks and cylinders are two-sided thin shells: a centre that
+//! tunnels through one (possible only with an unstable step) carries on on the other side.
 //! Walls use the same contact law as particle pairs, with `R* = r` and `m* = m`.
 
 use crate::error::{positive, Error, Result};
@@ -27,14 +29,14 @@ pub enum WallShape {
     },
     /// Disk (two-sided): centre, unit normal, radius.
     Disk { center: V3, normal: V3, radius: f64 },
-    /// Finite open cylinder (no caps): axis from `base` along unit `axis` for `length`,
-    /// radius `radius`; `inside` = particles are inside the tube.
+    /// Finite open cylinder (no caps), a thin two-sided shell: axis from `base` along unit
+    /// `axis` for `length`, radius `radius`. Particles inside the tube and outside it both
+    /// collide with it (e.g. the outside of a lifted cylinder touching the heap it leaves).
     Cylinder {
         base: V3,
         axis: V3,
         radius: f64,
         length: f64,
-        inside: bool,
     },
 }
 
@@ -151,13 +153,11 @@ impl WallShape {
                 axis,
                 radius,
                 length,
-                inside,
             } => WallShape::Cylinder {
                 base: finite("cylinder base", base)?,
                 axis: unit("cylinder axis", axis)?,
                 radius: positive("cylinder radius", radius)?,
                 length: positive("cylinder length", length)?,
-                inside,
             },
         })
     }
@@ -205,7 +205,6 @@ impl WallShape {
                 axis,
                 radius,
                 length,
-                inside,
             } => {
                 let d = x - base - off;
                 let h = d.dot(axis);
@@ -217,17 +216,16 @@ impl WallShape {
                     axis.any_perpendicular()
                 };
                 if (0.0..=length).contains(&h) {
-                    if inside {
+                    if rho <= radius {
                         (er, radius - rho)
                     } else {
                         (-er, rho - radius)
                     }
                 } else {
-                    // Beyond the ends: nearest point of the rim circle (two-sided).
+                    // Beyond the ends: nearest point of the rim circle.
                     let hc = math::clamp(h, 0.0, length);
                     let q = axis * hc + er * radius;
-                    let fallback = if inside { er } else { -er };
-                    two_sided(q - d, fallback)
+                    two_sided(q - d, er)
                 }
             }
         }

@@ -707,7 +707,7 @@ impl World {
     }
 
     /// Set the external force and torque on the particle at storage index `i` (kept until
-    /// changed). The fluid coupling uses this.
+    /// changed; it acts from the next half kick on). The fluid coupling uses this.
     pub fn set_external(&mut self, i: usize, force: V3, torque: V3) -> Result<()> {
         if i >= self.len() {
             return Err(Error::InvalidParameter {
@@ -719,13 +719,17 @@ impl World {
         let id = self.id[i];
         check_v3("external force", force, Some(id))?;
         check_v3("external torque", torque, Some(id))?;
+        // Applied at once: the stored total force (used by the next half kick) is corrected by
+        // the change, so no extra force evaluation is needed.
+        self.force[i] = self.force[i] - self.ext_force[i] + force;
+        self.torque[i] = self.torque[i] - self.ext_torque[i] + torque;
         self.ext_force[i] = force;
         self.ext_torque[i] = torque;
-        self.forces_valid = false;
         Ok(())
     }
 
-    /// Set velocity and angular velocity of the particle at storage index `i`.
+    /// Set velocity and angular velocity of the particle at storage index `i` (contact forces
+    /// already evaluated are not recomputed: the new velocity enters at the next evaluation).
     pub fn set_velocity(&mut self, i: usize, v: V3, w: V3) -> Result<()> {
         if i >= self.len() {
             return Err(Error::InvalidParameter {
@@ -739,7 +743,6 @@ impl World {
         check_v3("angular velocity", w, Some(id))?;
         self.vel[i] = v;
         self.omega[i] = w;
-        self.forces_valid = false;
         Ok(())
     }
 

@@ -1,0 +1,116 @@
+//! Determinism: the same scene gives the same bits run to run and for 1, 2 and 4 rayon threads;
+//! golden state hashes of small scenes (the regression goldens).
+//!
+//! When may a golden be re-minted? Only in a commit that changes the engine's arithmetic on
+//! purpose (a model fix, a different summation order, a new state field in the hash), with the
+//! reason in the commit message. A golden that moves without such a reason is a bug.
+mod common;
+use tsubu_core::insert::{fill_random, InitialVelocity, Region, SizeDistribution, FractionBasis};
+use tsubu_core::*;
+
+/// A box with six walls, 2 sizes by mass, friction, EPSD rolling, a moving lid.
+fn scene(rolling: Rolling, n: u32) -> World {
+    let half = 0.02;
+    let mut cfg = WorldConfig::new(1e-5, V3::new(-half, -half, -half), V3::new(half, half, 3.0 * half), 1.5e-3, n);
+    cfg.contact = ContactModel {
+        rolling,
+        ..ContactModel::default()
+    };
+    cfg.default_pair = PairProps {
+        restitution: 0.6,
+        friction: 0.5,
+        rolling_friction: 0.1,
+        rolling_damping: 0.3,
+        cohesion: 0.0,
+    };
+    cfg.skin = 0.4e-3;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let steel = w.add_material(Material::new(2e8, 0.3, 7800.0)).unwrap();
+    w.set_pair(m, steel, PairProps { restitution: 0.5, friction: 0.3, ..cfg.default_pair }).unwrap();
+    for (p, nrm) in [
+        (V3::new(-half, 0.0, 0.0), V3::X),
+        (V3::new(half, 0.0, 0.0), -V3::X),
+        (V3::new(0.0, -half, 0.0), V3::Y),
+        (V3::new(0.0, half, 0.0), -V3::Y),
+        (V3::new(0.0, 0.0, -half), V3::Z),
+    ] {
+        w.add_wall(Wall { shape: WallShape::Plane { point: p, normal: nrm }, material: steel, motion: WallMotion::default() })
+            .unwrap();
+    }
+    w.add_wall(Wall {
+        shape: WallShape::Cylinder { base: V3::new(0.0, 0.0, -half), axis: V3::Z, radius: 0.9 * half, length: 0.5 * half },
+        material: steel,
+        motion: WallMotion { velocity: V3::new(0.0, 0.0, 0.05), start: 0.0, end: 1.0 },
+    })
+    .unwrap();
+    let dist = SizeDistribution { sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)], basis: FractionBasis::Mass };
+    fill_random(
+        &mut w,
+        Region::Box { lo: V3::new(-half, -half, -half), hi: V3::new(half, half, 2.5 * half) },
+        n,
+        &dist,
+        m,
+        InitialVelocity { velocity: V3::new(0.0, 0.0, -0.5), jitter: V3::new(0.2, 0.2, 0.2) },
+        42,
+        1000,
+    )
+    .unwrap();
+    w
+}
+
+fn run(rolling: Rolling, n: u32, steps: u64) -> u64 {
+    let mut w = scene(rolling, n);
+    w.run(steps).unwrap();
+    w.state_hash()
+}
+
+#[test]
+fn same_bits_twice() {
+    let a = run(Rolling::ElasticPlastic, 400, 400);
+    let b = run(Rolling::ElasticPlastic, 400, 400);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn state_hash_changes_with_the_state() {
+    let mut w = scene(Rolling::None, 100);
+    let h0 = w.state_hash();
+    w.step().unwrap();
+    assert_ne!(h0, w.state_hash());
+}
+
+#[cfg(feature = "rayon")]
+#[test]
+fn same_bits_for_1_2_4_threads() {
+    // Enough particles for several parallel chunks (512 particles, 1024 contacts per chunk).
+    let n = 3000;
+    let mut hashes = vec![];
+    for t in [1, 2, 4] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        hashes.push(pool.install(|| run(Rolling::ElasticPlastic, n, 300)));
+    }
+    assert_eq!(hashes[0], hashes[1], "1 vs 2 threads");
+    assert_eq!(hashes[0], hashes[2], "1 vs 4 threads");
+}
+
+/// Golden hashes (see the module docs for when a re-mint is allowed).
+#[test]
+fn golden_hashes() {
+    let cases = [
+        ("no rolling, 200 spheres, 500 steps", run(Rolling::None, 200, 500), GOLDEN_NONE),
+        ("constant torque, 200 spheres, 500 steps", run(Rolling::ConstantTorque, 200, 500), GOLDEN_CDT),
+        ("elastic-plastic, 200 spheres, 500 steps", run(Rolling::ElasticPlastic, 200, 500), GOLDEN_EPSD),
+    ];
+    let mut bad = vec![];
+    for (name, got, want) in cases {
+        if got != want {
+            bad.push(format!("{name}: got {got:#018x}, golden {want:#018x}"));
+        }
+    }
+    assert!(bad.is_empty(), "golden hashes moved:\n{}", bad.join("\n"));
+}
+
+const GOLDEN_NONE: u64 = 0x26f407c3bee81c0b;
+const GOLDEN_CDT: u64 = 0x75dcffe5ecd68534;
+const GOLDEN_EPSD: u64 = 0xb7edfeb2edc70b5c;
