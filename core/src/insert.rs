@@ -399,3 +399,163 @@ pub fn fill_random(
     }
     Ok(ids)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Material, WorldConfig};
+
+    fn world(n: u32, rmax: f64) -> World {
+        let mut cfg = WorldConfig::new(
+            1e-6,
+            V3::new(-0.1, -0.1, -0.1),
+            V3::new(0.1, 0.1, 0.1),
+            rmax,
+            n,
+        );
+        cfg.gravity = V3::ZERO;
+        let mut w = World::new(cfg).unwrap();
+        w.add_material(Material::new(1e7, 0.3, 2500.0)).unwrap();
+        w
+    }
+
+    #[test]
+    fn counts_by_number_and_mass_are_exact() {
+        let d = SizeDistribution {
+            sizes: alloc::vec![(1e-3, 0.5), (0.5e-3, 0.5)],
+            basis: FractionBasis::Number,
+        };
+        assert_eq!(d.counts(101).unwrap(), alloc::vec![51, 50]);
+        // 50/50 by mass with a 2:1 radius ratio: 8 small per large (seed §3.1: 22 222 + 2 778).
+        let d = SizeDistribution {
+            sizes: alloc::vec![(1e-3, 0.5), (0.5e-3, 0.5)],
+            basis: FractionBasis::Mass,
+        };
+        assert_eq!(d.counts(25_000).unwrap(), alloc::vec![2778, 22_222]);
+        assert!(SizeDistribution {
+            sizes: alloc::vec![],
+            basis: FractionBasis::Mass
+        }
+        .counts(3)
+        .is_err());
+        assert!(SizeDistribution {
+            sizes: alloc::vec![(-1.0, 1.0)],
+            basis: FractionBasis::Mass
+        }
+        .counts(3)
+        .is_err());
+    }
+
+    #[test]
+    fn random_fill_does_not_overlap_and_stays_inside() {
+        let mut w = world(3000, 1e-3);
+        let region = Region::Cylinder {
+            cx: 0.0,
+            cy: 0.0,
+            radius: 0.02,
+            z_lo: -0.02,
+            z_hi: 0.02,
+        };
+        let d = SizeDistribution {
+            sizes: alloc::vec![(1e-3, 0.5), (0.5e-3, 0.5)],
+            basis: FractionBasis::Mass,
+        };
+        let ids = fill_random(
+            &mut w,
+            region,
+            2000,
+            &d,
+            0,
+            InitialVelocity::default(),
+            3,
+            1000,
+        )
+        .unwrap();
+        assert_eq!(ids.len(), 2000);
+        let p = w.positions();
+        let r = w.radii();
+        for i in 0..w.len() {
+            assert!(region.contains_sphere(p[i], r[i]));
+            for j in i + 1..w.len() {
+                let s = r[i] + r[j];
+                assert!((p[j] - p[i]).norm2() >= s * s, "overlap {i} {j}");
+            }
+        }
+        // Same seed, same scene.
+        let mut w2 = world(3000, 1e-3);
+        fill_random(
+            &mut w2,
+            region,
+            2000,
+            &d,
+            0,
+            InitialVelocity::default(),
+            3,
+            1000,
+        )
+        .unwrap();
+        assert_eq!(w.state_hash(), w2.state_hash());
+        // Too full: an error that says how many were placed, never a silent shortfall.
+        let mut w3 = world(3000, 1e-3);
+        let tiny = Region::Box {
+            lo: V3::new(0.0, 0.0, 0.0),
+            hi: V3::new(0.005, 0.005, 0.005),
+        };
+        let e = fill_random(
+            &mut w3,
+            tiny,
+            500,
+            &SizeDistribution::mono(1e-3),
+            0,
+            InitialVelocity::default(),
+            1,
+            200,
+        );
+        assert!(matches!(e, Err(Error::InvalidParameter { .. })));
+    }
+
+    #[test]
+    fn lattice_fill_counts_sites_and_jitters_within_bounds() {
+        let mut w = world(2000, 1e-3);
+        let region = Region::Box {
+            lo: V3::new(0.0, 0.0, 0.0),
+            hi: V3::new(0.022, 0.022, 0.011),
+        };
+        let vel = InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -1.0),
+            jitter: V3::new(0.2, 0.2, 0.0),
+        };
+        let ids = fill_lattice(
+            &mut w,
+            region,
+            2.2e-3,
+            0.09e-3,
+            &SizeDistribution::mono(1e-3),
+            0,
+            vel,
+            10_000,
+            5,
+        )
+        .unwrap();
+        assert_eq!(ids.len(), 10 * 10 * 5);
+        for (x, v) in w.positions().iter().zip(w.velocities()) {
+            let fx = x.x / 2.2e-3 - 0.5;
+            assert!((fx - crate::math::floor(fx + 0.5)).abs() * 2.2e-3 <= 0.09e-3 + 1e-12);
+            assert!(v.z == -1.0 && v.x.abs() <= 0.2 && v.y.abs() <= 0.2);
+        }
+        let mut w2 = world(2000, 1e-3);
+        let ids = fill_lattice(
+            &mut w2,
+            region,
+            2.2e-3,
+            0.0,
+            &SizeDistribution::mono(1e-3),
+            0,
+            vel,
+            77,
+            5,
+        )
+        .unwrap();
+        assert_eq!(ids.len(), 77, "max_count caps the fill");
+    }
+}
