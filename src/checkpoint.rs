@@ -1,0 +1,260 @@
+//! Checkpoints: save and restore a whole [`World`].
+//!
+//! The format is two lines of JSON:
+//!
+//! 1. a header object: `{"format":"tsubu-checkpoint","format_version":1,"tsubu_version":"0.1.0",
+//!    "step":..,"time":..,"particles":..,"body_bytes":..,"body_fnv1a":"<16 hex>",
+//!    "state_hash":"<16 hex>"}`;
+//! 2. the world, as serialised by `tsubu_core` (`serde` feature), exactly `body_bytes` bytes.
+//!
+//! Reading checks, in order: the header (format, format version, tsubu version — a checkpoint is
+//! only read by the version that wrote it), the body's length (truncation) and checksum
+//! (corruption), the JSON, [`World::after_restore`] (consistency), and finally that the restored
+//! world's state hash equals the one recorded. Every failure is a [`CheckpointError`], never a
+//! panic. A restored world continues bit for bit as the original would have.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use tsubu_core::hash::Fnv1a;
+use tsubu_core::World;
+
+/// The `format` field of the header.
+pub const FORMAT: &str = "tsubu-checkpoint";
+/// Version of the container layout (the header and body arrangement).
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Why a checkpoint could not be written or read.
+#[derive(Debug)]
+pub enum CheckpointError {
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// Not a tsubu checkpoint (no or malformed header).
+    NotACheckpoint(String),
+    /// Written by another version of tsubu or of the format.
+    Version {
+        found_tsubu: String,
+        found_format: u32,
+    },
+    /// The body is shorter (or longer) than the header says.
+    Truncated { expected: u64, found: u64 },
+    /// The body's checksum or the restored state hash does not match the header.
+    Corrupted(String),
+    /// The body is not a valid serialised world.
+    Body(String),
+    /// The world is internally inconsistent (reported by `World::after_restore`).
+    Inconsistent(tsubu_core::Error),
+    /// The world holds a value that JSON cannot (an infinity or NaN).
+    Unrepresentable(String),
+}
+
+impl fmt::Display for CheckpointError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CheckpointError::Io { path, source } => write!(f, "checkpoint `{path}`: {source}"),
+            CheckpointError::NotACheckpoint(m) => write!(f, "not a tsubu checkpoint: {m}"),
+            CheckpointError::Version {
+                found_tsubu,
+                found_format,
+            } => write!(
+                f,
+                "checkpoint written by tsubu {found_tsubu} (format {found_format}); this is tsubu {} \
+                 (format {FORMAT_VERSION}): a checkpoint is only read by the version that wrote it",
+                tsubu_core::VERSION
+            ),
+            CheckpointError::Truncated { expected, found } => write!(
+                f,
+                "checkpoint truncated: the header says the body has {expected} bytes, found {found}"
+            ),
+            CheckpointError::Corrupted(m) => write!(f, "checkpoint corrupted: {m}"),
+            CheckpointError::Body(m) => write!(f, "checkpoint body is not a valid world: {m}"),
+            CheckpointError::Inconsistent(e) => write!(f, "checkpoint inconsistent: {e}"),
+            CheckpointError::Unrepresentable(m) => {
+                write!(f, "cannot checkpoint this world: {m}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for CheckpointError {}
+
+#[derive(Serialize, Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    format: String,
+    format_version: u32,
+    tsubu_version: String,
+    step: u64,
+    time: f64,
+    particles: u64,
+    body_bytes: u64,
+    body_fnv1a: String,
+    state_hash: String,
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h = Fnv1a::new();
+    h.bytes(bytes);
+    h.finish()
+}
+
+/// JSON holds no infinities: refuse worlds that carry one where the public API can see it.
+fn check_representable(world: &World) -> Result<(), CheckpointError> {
+    for (i, m) in world.materials().materials().iter().enumerate() {
+        for (what, v) in [
+            ("youngs_modulus", m.youngs_modulus),
+            ("poisson_ratio", m.poisson_ratio),
+            ("density", m.density),
+        ] {
+            if !v.is_finite() {
+                return Err(CheckpointError::Unrepresentable(format!(
+                    "material {i} has {what} = {v} (JSON holds finite numbers only; for a rigid \
+                     material use a finite modulus such as f64::MAX, it is ignored)"
+                )));
+            }
+        }
+    }
+    for (i, w) in world.walls().iter().enumerate() {
+        let m = w.motion;
+        if !(m.start.is_finite() && m.end.is_finite()) {
+            return Err(CheckpointError::Unrepresentable(format!(
+                "wall {i} has a motion window [{}, {}] (JSON holds finite numbers only; use \
+                 f64::MAX for \"never ends\")",
+                m.start, m.end
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Serialise `world` to checkpoint text.
+pub fn to_string(world: &World) -> Result<String, CheckpointError> {
+    check_representable(world)?;
+    let body = serde_json::to_string(world)
+        .map_err(|e| CheckpointError::Unrepresentable(e.to_string()))?;
+    let header = Header {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        tsubu_version: tsubu_core::VERSION.into(),
+        step: world.step_count(),
+        time: world.time(),
+        particles: world.len() as u64,
+        body_bytes: body.len() as u64,
+        body_fnv1a: format!("{:016x}", fnv(body.as_bytes())),
+        state_hash: format!("{:016x}", world.state_hash()),
+    };
+    let mut s = serde_json::to_string(&header)
+        .map_err(|e| CheckpointError::Unrepresentable(e.to_string()))?;
+    s.push('\n');
+    s.push_str(&body);
+    s.push('\n');
+    Ok(s)
+}
+
+/// Restore a world from checkpoint text (see the module docs for the checks).
+pub fn from_str(text: &str) -> Result<World, CheckpointError> {
+    from_bytes(text.as_bytes())
+}
+
+/// Restore a world from checkpoint bytes (need not be valid UTF-8: that is reported, not
+/// panicked on).
+pub fn from_bytes(bytes: &[u8]) -> Result<World, CheckpointError> {
+    let nl = bytes.iter().position(|&b| b == b'\n').ok_or_else(|| {
+        if bytes.is_empty() {
+            CheckpointError::NotACheckpoint("the file is empty".into())
+        } else {
+            CheckpointError::NotACheckpoint("no header line".into())
+        }
+    })?;
+    let head = std::str::from_utf8(&bytes[..nl])
+        .map_err(|_| CheckpointError::NotACheckpoint("the header is not text".into()))?;
+    // Look at the format fields first, so that another version's header (which may have other
+    // fields) is reported as a version mismatch rather than a parse error.
+    let loose: serde_json::Value = serde_json::from_str(head)
+        .map_err(|e| CheckpointError::NotACheckpoint(format!("the header is not JSON ({e})")))?;
+    if loose.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
+        return Err(CheckpointError::NotACheckpoint(format!(
+            "the header has no \"format\": \"{FORMAT}\""
+        )));
+    }
+    let found_format = loose
+        .get("format_version")
+        .and_then(|v| v.as_u64())
+        .unwrap_or(0);
+    let found_tsubu = loose
+        .get("tsubu_version")
+        .and_then(|v| v.as_str())
+        .unwrap_or("(unknown)")
+        .to_string();
+    if found_format != FORMAT_VERSION as u64 || found_tsubu != tsubu_core::VERSION {
+        return Err(CheckpointError::Version {
+            found_tsubu,
+            found_format: found_format.min(u32::MAX as u64) as u32,
+        });
+    }
+    let header: Header = serde_json::from_value(loose)
+        .map_err(|e| CheckpointError::NotACheckpoint(format!("malformed header ({e})")))?;
+    let mut body = &bytes[nl + 1..];
+    if body.last() == Some(&b'\n') {
+        body = &body[..body.len() - 1];
+    }
+    if body.len() as u64 != header.body_bytes {
+        return Err(CheckpointError::Truncated {
+            expected: header.body_bytes,
+            found: body.len() as u64,
+        });
+    }
+    let sum = format!("{:016x}", fnv(body));
+    if sum != header.body_fnv1a {
+        return Err(CheckpointError::Corrupted(format!(
+            "body checksum {sum} does not match the header's {}",
+            header.body_fnv1a
+        )));
+    }
+    let mut world: World =
+        serde_json::from_slice(body).map_err(|e| CheckpointError::Body(e.to_string()))?;
+    world
+        .after_restore()
+        .map_err(CheckpointError::Inconsistent)?;
+    let h = format!("{:016x}", world.state_hash());
+    if h != header.state_hash {
+        return Err(CheckpointError::Corrupted(format!(
+            "the restored state hash {h} does not match the recorded {}",
+            header.state_hash
+        )));
+    }
+    if world.step_count() != header.step || world.len() as u64 != header.particles {
+        return Err(CheckpointError::Corrupted(
+            "step or particle count differs from the header".into(),
+        ));
+    }
+    Ok(world)
+}
+
+/// Write a checkpoint file (written to a temporary name first, then renamed, so an interrupted
+/// write never leaves a half file under the final name).
+pub fn save(world: &World, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    let path = path.as_ref();
+    let text = to_string(world)?;
+    let io = |e| CheckpointError::Io {
+        path: path.display().to_string(),
+        source: e,
+    };
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)?;
+    Ok(())
+}
+
+/// Read a checkpoint file.
+pub fn load(path: impl AsRef<Path>) -> Result<World, CheckpointError> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })?;
+    from_bytes(&bytes)
+}

@@ -1,0 +1,197 @@
+//! Checkpoints: a restored world continues bit for bit; damaged checkpoints are errors, never
+//! panics.
+
+use proptest::prelude::*;
+use std::path::Path;
+use tsubu::checkpoint::{self, CheckpointError};
+use tsubu::scene::Scene;
+use tsubu_core::World;
+
+fn small_box() -> Scene {
+    Scene::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/small_box.toml")).unwrap()
+}
+
+fn world_at(n: u64) -> World {
+    let mut w = small_box().build().unwrap();
+    w.run(n).unwrap();
+    w
+}
+
+const N: u64 = 150;
+const M: u64 = 300;
+
+#[test]
+fn restore_continues_bit_for_bit() {
+    let mut straight = world_at(0);
+    straight.run(M).unwrap();
+    let golden = straight.state_hash();
+
+    let mid = world_at(N);
+    assert!(
+        mid.contact_count() > 0,
+        "the checkpoint should hold contact history"
+    );
+    let text = checkpoint::to_string(&mid).unwrap();
+    let mut restored = checkpoint::from_str(&text).unwrap();
+    assert_eq!(restored.state_hash(), mid.state_hash());
+    assert_eq!(restored.step_count(), N);
+    restored.run(M - N).unwrap();
+    assert_eq!(restored.state_hash(), golden);
+
+    // Through a file, too.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("checkpoint_test");
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("mid.json");
+    checkpoint::save(&mid, &p).unwrap();
+    let mut from_file = checkpoint::load(&p).unwrap();
+    from_file.run(M - N).unwrap();
+    assert_eq!(from_file.state_hash(), golden);
+}
+
+#[test]
+fn checkpoint_of_a_fresh_world_restores() {
+    let w = world_at(0);
+    let mut r = checkpoint::from_str(&checkpoint::to_string(&w).unwrap()).unwrap();
+    let mut w = w;
+    w.run(20).unwrap();
+    r.run(20).unwrap();
+    assert_eq!(w.state_hash(), r.state_hash());
+}
+
+#[test]
+fn header_names_format_and_version() {
+    let text = checkpoint::to_string(&world_at(10)).unwrap();
+    let head = text.lines().next().unwrap();
+    assert!(
+        head.starts_with("{\"format\":\"tsubu-checkpoint\""),
+        "{head}"
+    );
+    assert!(head.contains(&format!("\"tsubu_version\":\"{}\"", tsubu_core::VERSION)));
+}
+
+#[test]
+fn other_version_is_refused() {
+    let text = checkpoint::to_string(&world_at(10)).unwrap();
+    let bad = text.replacen(
+        &format!("\"tsubu_version\":\"{}\"", tsubu_core::VERSION),
+        "\"tsubu_version\":\"0.0.1-old\"",
+        1,
+    );
+    let e = checkpoint::from_str(&bad).expect_err("must fail");
+    assert!(matches!(e, CheckpointError::Version { .. }), "{e}");
+    let s = e.to_string();
+    assert!(
+        s.contains("0.0.1-old") && s.contains(tsubu_core::VERSION),
+        "{s}"
+    );
+
+    let bad = text.replacen("\"format_version\":1", "\"format_version\":2", 1);
+    let e = checkpoint::from_str(&bad).expect_err("must fail");
+    assert!(matches!(e, CheckpointError::Version { .. }), "{e}");
+}
+
+#[test]
+fn truncated_is_refused() {
+    let text = checkpoint::to_string(&world_at(N)).unwrap();
+    for cut in [0, 1, 10, text.len() / 3, text.len() / 2, text.len() - 3] {
+        let e = checkpoint::from_str(&text[..cut]).expect_err("must fail");
+        let s = e.to_string();
+        assert!(
+            s.contains("truncated") || s.contains("not a tsubu checkpoint"),
+            "cut at {cut}: {s}"
+        );
+    }
+}
+
+#[test]
+fn corrupted_is_refused() {
+    let text = checkpoint::to_string(&world_at(N)).unwrap();
+    let body_start = text.find('\n').unwrap() + 1;
+    // Change one digit in the body.
+    let mut bytes = text.clone().into_bytes();
+    let k = (body_start..bytes.len())
+        .find(|&k| bytes[k].is_ascii_digit() && bytes[k] != b'7')
+        .unwrap();
+    bytes[k] = b'7';
+    let e = checkpoint::from_bytes(&bytes).expect_err("must fail");
+    assert!(matches!(e, CheckpointError::Corrupted(_)), "{e}");
+    assert!(e.to_string().contains("checksum"), "{e}");
+    // Garbage and non-UTF-8.
+    for junk in [&b"hello"[..], b"{}\n{}", b"\xff\xfe\n\x00", b"\n\n"] {
+        let e = checkpoint::from_bytes(junk).expect_err("must fail");
+        assert!(e.to_string().contains("not a tsubu checkpoint"), "{e}");
+    }
+}
+
+/// A body that is changed consistently (checksum recomputed) still fails the consistency or
+/// hash checks instead of panicking.
+#[test]
+fn consistent_looking_tampering_is_refused() {
+    let text = checkpoint::to_string(&world_at(N)).unwrap();
+    let (head, body) = text.split_once('\n').unwrap();
+    let body = body.trim_end_matches('\n');
+    let retag = |new_body: &str| -> String {
+        let mut h: serde_json::Value = serde_json::from_str(head).unwrap();
+        let mut f = tsubu_core::hash::Fnv1a::new();
+        f.bytes(new_body.as_bytes());
+        h["body_bytes"] = new_body.len().into();
+        h["body_fnv1a"] = format!("{:016x}", f.finish()).into();
+        format!("{h}\n{new_body}\n")
+    };
+    // Sanity: retagging an unchanged body restores.
+    checkpoint::from_str(&retag(body)).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(body).unwrap();
+    let obj = v.as_object_mut().unwrap();
+    let mut cases: Vec<String> = Vec::new();
+    // Drop a field.
+    let mut c = obj.clone();
+    let key = c.keys().next().unwrap().clone();
+    c.remove(&key);
+    cases.push(serde_json::Value::Object(c).to_string());
+    // Shorten a per-particle array.
+    for (k, val) in obj.iter() {
+        if let Some(a) = val.as_array() {
+            if a.len() == 216 {
+                let mut c = obj.clone();
+                c.insert(k.clone(), serde_json::Value::Array(a[..100].to_vec()));
+                cases.push(serde_json::Value::Object(c).to_string());
+            }
+        }
+    }
+    assert!(cases.len() > 3);
+    // Replace the body by valid JSON of another shape.
+    cases.push("[1, 2, 3]".into());
+    cases.push("null".into());
+    for c in cases {
+        let r = checkpoint::from_str(&retag(&c));
+        assert!(r.is_err(), "tampered checkpoint accepted");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    /// Any truncation or byte flip is an error (the checksum sees it), never a panic.
+    #[test]
+    fn damage_never_panics(cut in 0.0f64..1.0, pos in 0.0f64..1.0, byte in any::<u8>()) {
+        thread_local! {
+            static TEXT: Vec<u8> = checkpoint::to_string(&world_at(40)).unwrap().into_bytes();
+        }
+        TEXT.with(|t| {
+            let n = ((t.len() as f64) * cut) as usize;
+            prop_assert!(checkpoint::from_bytes(&t[..n]).is_err());
+            let mut b = t.clone();
+            let k = ((b.len() as f64) * pos) as usize % b.len();
+            if b[k] != byte {
+                b[k] = byte;
+                // A flip in the header's insignificant spots (e.g. the time's digits) can be
+                // harmless; any other flip must be caught. Either way: no panic.
+                let r = checkpoint::from_bytes(&b);
+                let head_len = t.iter().position(|&c| c == b'\n').unwrap();
+                if k > head_len {
+                    prop_assert!(r.is_err());
+                }
+            }
+            Ok(())
+        })?;
+    }
+}
