@@ -122,7 +122,7 @@ impl fmt::Display for Error {
                 f,
                 "time step {dt:e} s too large: Rayleigh step {rayleigh:e} s (allowed {rayleigh_fraction} of it = {:e} s), \
                  collision-time step {collision:e} s (allowed {collision_fraction} of it = {:e} s); \
-                 lower dt, or set allow_unstable_dt to override on purpose",
+                 lower dt, or set timestep_check.allow_unstable (TimestepCheck::allow_unstable) to override on purpose",
                 rayleigh * rayleigh_fraction,
                 collision * collision_fraction
             ),

@@ -39,10 +39,11 @@ impl Material {
             rigid: false,
         }
     }
-    /// A rigid wall material (E → ∞) with the given Poisson ratio (it only enters via E).
+    /// A rigid wall material (E → ∞: zero compliance). The stored modulus is `f64::MAX` so that
+    /// the value stays finite in checkpoints; only the `rigid` flag is used.
     pub fn rigid() -> Material {
         Material {
-            youngs_modulus: f64::INFINITY,
+            youngs_modulus: f64::MAX,
             poisson_ratio: 0.25,
             density: 1.0,
             rigid: true,

@@ -4,6 +4,10 @@
 //! every chunk writes only its own slice, and reductions use exact, order-independent operations
 //! (max / min). The result is therefore bit-identical for any number of threads, and identical to
 //! the sequential build.
+//!
+//! With `rayon`, call [`crate::World::step`] from inside the pool (`pool.install(|| ...)` around
+//! the whole stepping loop): from a thread outside the pool every parallel stage pays a hand-off
+//! to the pool and a wait.
 
 /// Particles per chunk in per-particle passes.
 pub const PARTICLE_CHUNK: usize = 512;

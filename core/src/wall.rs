@@ -40,7 +40,8 @@ pub enum WallShape {
     },
 }
 
-/// Prescribed motion: constant translation velocity between `start` and `end` (s).
+/// Prescribed motion: constant translation velocity between `start` and `end` (s). "Forever" is
+/// `end = f64::MAX` (finite, so that checkpoints can store it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct WallMotion {
@@ -54,7 +55,7 @@ impl Default for WallMotion {
         WallMotion {
             velocity: V3::ZERO,
             start: 0.0,
-            end: f64::INFINITY,
+            end: f64::MAX,
         }
     }
 }
