@@ -111,6 +111,6 @@ fn golden_hashes() {
     assert!(bad.is_empty(), "golden hashes moved:\n{}", bad.join("\n"));
 }
 
-const GOLDEN_NONE: u64 = 0x26f407c3bee81c0b;
-const GOLDEN_CDT: u64 = 0x75dcffe5ecd68534;
-const GOLDEN_EPSD: u64 = 0xb7edfeb2edc70b5c;
+const GOLDEN_NONE: u64 = 0x0d9cf9b5ec4742f5;
+const GOLDEN_CDT: u64 = 0x81d354516605b78b;
+const GOLDEN_EPSD: u64 = 0x05020c188dbf8f06;

@@ -55,7 +55,8 @@ pub enum Tangential {
     /// No tangential force (frictionless).
     None,
     /// Spring-dashpot on the accumulated shear displacement, capped at `μ|F_n|` (Mindlin
-    /// no-slip stiffness for Hertz, `k_t = (4G*/E*) k_n` for Hooke). Three history values.
+    /// no-slip stiffness for Hertz, `k_t = (4G*/E*) k_n` for Hooke); while sliding the spring is
+    /// rescaled to carry the capped force. Three history values.
     History,
 }
 
@@ -307,7 +308,11 @@ pub fn contact_force(
         let ft2 = ft.norm2();
         if ft2 > cap * cap && ft2 > 0.0 {
             ft *= cap / math::sqrt(ft2);
-            xi = (ft - vt * gt) * (1.0 / kt);
+            // Sliding: the spring carries the whole capped force (ξ = F_t/k_t). Subtracting the
+            // damping part here (ξ = (F_t − γ_t v_t)/k_t) makes ξ point against the slip at the
+            // start of a Hertz contact, where γ_t v_t exceeds the small cap; with k_t growing
+            // like √δ, friction then pushes along the slip for several steps.
+            xi = ft * (1.0 / kt);
         }
         hist[0] = xi.x;
         hist[1] = xi.y;
