@@ -23,6 +23,11 @@ pub mod run;
 pub mod scene;
 
 pub use error::Error;
+
+/// The README's Rust example is compiled and run as a doc test.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
 pub use tsubu_core;
 
 /// The state hash as the 16-hex-digit string used in summaries and by `tsubu hash`.
