@@ -27,7 +27,9 @@ fn hertz_collision_time_matches_chung_ooi_test1() {
 #[test]
 fn hooke_example() {
     let model = ContactModel {
-        normal: NormalModel::Hooke { stiffness: HookeStiffness::Given(1e5) },
+        normal: NormalModel::Hooke {
+            stiffness: HookeStiffness::Given(1e5),
+        },
         tangential: Tangential::None,
         ..ContactModel::default()
     };
@@ -35,15 +37,30 @@ fn hooke_example() {
     let rho = 1.0 / (4.0 / 3.0 * core::f64::consts::PI * r.powi(3));
     let mat = Material::new(1e7, 0.3, rho);
     // γ_n from the precomputed coefficient: 2ζ √(m* k_n).
-    let c = material::PairCoeffs::compute(&mat, &Material::rigid(), &pair(0.5, 0.0), &model).unwrap();
-    assert!(rel(c.damp * (1e5f64).sqrt(), 136.265) < 1e-5, "{}", c.damp * (1e5f64).sqrt());
+    let c =
+        material::PairCoeffs::compute(&mat, &Material::rigid(), &pair(0.5, 0.0), &model).unwrap();
+    assert!(
+        rel(c.damp * (1e5f64).sqrt(), 136.265) < 1e-5,
+        "{}",
+        c.damp * (1e5f64).sqrt()
+    );
     let dt = 1e-6;
     let mut w = world(dt, r, 1.0, 1, model, pair(0.5, 0.0), mat);
     let wall = w.add_material(Material::rigid()).unwrap();
-    w.add_wall(Wall { shape: WallShape::Plane { point: V3::ZERO, normal: V3::Z }, material: wall, motion: WallMotion::default() })
-        .unwrap();
-    w.add_particle(ParticleSpec { velocity: V3::new(0.0, 0.0, -1.0), ..ParticleSpec::at(V3::new(0.0, 0.0, r + 1e-6), r, 0) })
-        .unwrap();
+    w.add_wall(Wall {
+        shape: WallShape::Plane {
+            point: V3::ZERO,
+            normal: V3::Z,
+        },
+        material: wall,
+        motion: WallMotion::default(),
+    })
+    .unwrap();
+    w.add_particle(ParticleSpec {
+        velocity: V3::new(0.0, 0.0, -1.0),
+        ..ParticleSpec::at(V3::new(0.0, 0.0, r + 1e-6), r, 0)
+    })
+    .unwrap();
     assert!(rel(w.masses()[0], 1.0) < 1e-12);
     let (mut t_in, mut t_out) = (None, None);
     for _ in 0..100_000 {
@@ -73,7 +90,10 @@ fn hooke_stiffness_from_velocity() {
     let hz = timestep::hertz_max_overlap(e_star, r_star, m_star, v);
     // The closed form of VALIDATION.md §0; with it the linear spring's peak overlap
     // V√(m*/k_n) equals Hertz's [15 m* V²/(16 E*√R*)]^{2/5} exactly.
-    let expect = (16.0 / 15.0) * r_star.sqrt() * e_star * (15.0 * m_star * v * v / (16.0 * r_star.sqrt() * e_star)).powf(0.2);
+    let expect = (16.0 / 15.0)
+        * r_star.sqrt()
+        * e_star
+        * (15.0 * m_star * v * v / (16.0 * r_star.sqrt() * e_star)).powf(0.2);
     assert!(rel(k, expect) < 1e-12);
     assert!(lin > 0.0 && hz > 0.0);
     assert!(rel(lin, hz) < 1e-12, "linear {lin} vs hertz {hz}");
@@ -82,14 +102,25 @@ fn hooke_stiffness_from_velocity() {
 #[test]
 fn timestep_guard_refuses_and_names_both_steps() {
     let m = Material::new(5e6, 0.3, 2500.0);
-    let mut w = world(1e-4, 1e-3, 0.1, 4, ContactModel::default(), pair(0.5, 0.5), m);
+    let mut w = world(
+        1e-4,
+        1e-3,
+        0.1,
+        4,
+        ContactModel::default(),
+        pair(0.5, 0.5),
+        m,
+    );
     w.add_particle(ParticleSpec::at(V3::ZERO, 1e-3, 0)).unwrap();
     let (ray, col) = w.critical_steps();
     assert!(rel(ray, timestep::rayleigh(1e-3, &m)) < 1e-12);
     match w.step() {
         Err(e @ Error::UnstableTimestep { .. }) => {
             let s = e.to_string();
-            assert!(s.contains(&format!("{ray:e}")) && s.contains(&format!("{col:e}")), "{s}");
+            assert!(
+                s.contains(&format!("{ray:e}")) && s.contains(&format!("{col:e}")),
+                "{s}"
+            );
         }
         other => panic!("expected UnstableTimestep, got {other:?}"),
     }

@@ -5,13 +5,19 @@
 //! purpose (a model fix, a different summation order, a new state field in the hash), with the
 //! reason in the commit message. A golden that moves without such a reason is a bug.
 mod common;
-use tsubu_core::insert::{fill_random, InitialVelocity, Region, SizeDistribution, FractionBasis};
+use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::*;
 
 /// A box with six walls, 2 sizes by mass, friction, EPSD rolling, a moving lid.
 fn scene(rolling: Rolling, n: u32) -> World {
     let half = 0.02;
-    let mut cfg = WorldConfig::new(1e-5, V3::new(-half, -half, -half), V3::new(half, half, 3.0 * half), 1.5e-3, n);
+    let mut cfg = WorldConfig::new(
+        1e-5,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, 3.0 * half),
+        1.5e-3,
+        n,
+    );
     cfg.contact = ContactModel {
         rolling,
         ..ContactModel::default()
@@ -27,7 +33,16 @@ fn scene(rolling: Rolling, n: u32) -> World {
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
     let steel = w.add_material(Material::new(2e8, 0.3, 7800.0)).unwrap();
-    w.set_pair(m, steel, PairProps { restitution: 0.5, friction: 0.3, ..cfg.default_pair }).unwrap();
+    w.set_pair(
+        m,
+        steel,
+        PairProps {
+            restitution: 0.5,
+            friction: 0.3,
+            ..cfg.default_pair
+        },
+    )
+    .unwrap();
     for (p, nrm) in [
         (V3::new(-half, 0.0, 0.0), V3::X),
         (V3::new(half, 0.0, 0.0), -V3::X),
@@ -35,23 +50,48 @@ fn scene(rolling: Rolling, n: u32) -> World {
         (V3::new(0.0, half, 0.0), -V3::Y),
         (V3::new(0.0, 0.0, -half), V3::Z),
     ] {
-        w.add_wall(Wall { shape: WallShape::Plane { point: p, normal: nrm }, material: steel, motion: WallMotion::default() })
-            .unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: p,
+                normal: nrm,
+            },
+            material: steel,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
     }
     w.add_wall(Wall {
-        shape: WallShape::Cylinder { base: V3::new(0.0, 0.0, -half), axis: V3::Z, radius: 0.9 * half, length: 0.5 * half },
+        shape: WallShape::Cylinder {
+            base: V3::new(0.0, 0.0, -half),
+            axis: V3::Z,
+            radius: 0.9 * half,
+            length: 0.5 * half,
+        },
         material: steel,
-        motion: WallMotion { velocity: V3::new(0.0, 0.0, 0.05), start: 0.0, end: 1.0 },
+        motion: WallMotion {
+            velocity: V3::new(0.0, 0.0, 0.05),
+            start: 0.0,
+            end: 1.0,
+        },
     })
     .unwrap();
-    let dist = SizeDistribution { sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)], basis: FractionBasis::Mass };
+    let dist = SizeDistribution {
+        sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
     fill_random(
         &mut w,
-        Region::Box { lo: V3::new(-half, -half, -half), hi: V3::new(half, half, 2.5 * half) },
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, 2.5 * half),
+        },
         n,
         &dist,
         m,
-        InitialVelocity { velocity: V3::new(0.0, 0.0, -0.5), jitter: V3::new(0.2, 0.2, 0.2) },
+        InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -0.5),
+            jitter: V3::new(0.2, 0.2, 0.2),
+        },
         42,
         1000,
     )
@@ -87,7 +127,10 @@ fn same_bits_for_1_2_4_threads() {
     let n = 3000;
     let mut hashes = vec![];
     for t in [1, 2, 4] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap();
         hashes.push(pool.install(|| run(Rolling::ElasticPlastic, n, 300)));
     }
     assert_eq!(hashes[0], hashes[1], "1 vs 2 threads");
@@ -98,9 +141,21 @@ fn same_bits_for_1_2_4_threads() {
 #[test]
 fn golden_hashes() {
     let cases = [
-        ("no rolling, 200 spheres, 500 steps", run(Rolling::None, 200, 500), GOLDEN_NONE),
-        ("constant torque, 200 spheres, 500 steps", run(Rolling::ConstantTorque, 200, 500), GOLDEN_CDT),
-        ("elastic-plastic, 200 spheres, 500 steps", run(Rolling::ElasticPlastic, 200, 500), GOLDEN_EPSD),
+        (
+            "no rolling, 200 spheres, 500 steps",
+            run(Rolling::None, 200, 500),
+            GOLDEN_NONE,
+        ),
+        (
+            "constant torque, 200 spheres, 500 steps",
+            run(Rolling::ConstantTorque, 200, 500),
+            GOLDEN_CDT,
+        ),
+        (
+            "elastic-plastic, 200 spheres, 500 steps",
+            run(Rolling::ElasticPlastic, 200, 500),
+            GOLDEN_EPSD,
+        ),
     ];
     let mut bad = vec![];
     for (name, got, want) in cases {

@@ -24,7 +24,13 @@ fn brute_force_contacts(w: &World) -> u64 {
 fn lists_find_every_contact_in_a_polydisperse_pour() {
     let half = 0.006;
     let rmax = 2.5e-3;
-    let mut cfg = WorldConfig::new(5e-6, V3::new(-half, -half, -half), V3::new(half, half, 8.0 * half), rmax, 2000);
+    let mut cfg = WorldConfig::new(
+        5e-6,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, 8.0 * half),
+        rmax,
+        2000,
+    );
     cfg.skin = 0.2e-3;
     cfg.default_pair = pair(0.5, 0.5);
     let mut w = World::new(cfg).unwrap();
@@ -36,17 +42,34 @@ fn lists_find_every_contact_in_a_polydisperse_pour() {
         (V3::new(0.0, half, 0.0), -V3::Y),
         (V3::new(0.0, 0.0, -half), V3::Z),
     ] {
-        w.add_wall(Wall { shape: WallShape::Plane { point: p, normal: n }, material: m, motion: WallMotion::default() }).unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: p,
+                normal: n,
+            },
+            material: m,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
     }
     // Size ratio 1:5, equal mass fractions.
-    let dist = SizeDistribution { sizes: vec![(rmax, 0.5), (0.5e-3, 0.5)], basis: FractionBasis::Mass };
+    let dist = SizeDistribution {
+        sizes: vec![(rmax, 0.5), (0.5e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
     fill_random(
         &mut w,
-        Region::Box { lo: V3::new(-half, -half, -half), hi: V3::new(half, half, 7.0 * half) },
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, 7.0 * half),
+        },
         1000,
         &dist,
         m,
-        InitialVelocity { velocity: V3::new(0.0, 0.0, -0.3), jitter: V3::new(0.3, 0.3, 0.3) },
+        InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -0.3),
+            jitter: V3::new(0.3, 0.3, 0.3),
+        },
         7,
         10_000,
     )
@@ -61,7 +84,10 @@ fn lists_find_every_contact_in_a_polydisperse_pour() {
         checked += 1;
     }
     assert_eq!(checked, 6);
-    assert!(max_contacts > 500, "the bed must be dense enough to test: {max_contacts} contacts");
+    assert!(
+        max_contacts > 500,
+        "the bed must be dense enough to test: {max_contacts} contacts"
+    );
     assert!(w.stats().list_builds > 20);
 }
 
@@ -73,16 +99,43 @@ fn history_survives_rebuilds() {
     let run = |oscillate: bool| -> (V3, u64) {
         let th = 10f64.to_radians();
         let r = 2e-3;
-        let mut cfg = WorldConfig::new(2e-6, V3::new(-0.05, -0.05, -0.05), V3::new(0.05, 0.05, 0.05), r, 4);
+        let mut cfg = WorldConfig::new(
+            2e-6,
+            V3::new(-0.05, -0.05, -0.05),
+            V3::new(0.05, 0.05, 0.05),
+            r,
+            4,
+        );
         cfg.gravity = V3::new(9.81 * th.sin(), 0.0, -9.81 * th.cos());
-        cfg.contact = ContactModel { rolling: Rolling::ElasticPlastic, ..ContactModel::default() };
-        cfg.default_pair = PairProps { restitution: 0.3, friction: 1.0, rolling_friction: 0.3, rolling_damping: 0.3, cohesion: 0.0 };
+        cfg.contact = ContactModel {
+            rolling: Rolling::ElasticPlastic,
+            ..ContactModel::default()
+        };
+        cfg.default_pair = PairProps {
+            restitution: 0.3,
+            friction: 1.0,
+            rolling_friction: 0.3,
+            rolling_damping: 0.3,
+            cohesion: 0.0,
+        };
         cfg.skin = 0.1e-3;
         let mut w = World::new(cfg).unwrap();
         let m = w.add_material(Material::new(1e7, 0.3, 2500.0)).unwrap();
-        w.add_wall(Wall { shape: WallShape::Plane { point: V3::ZERO, normal: V3::Z }, material: m, motion: WallMotion::default() }).unwrap();
-        let held = w.add_particle(ParticleSpec::at(V3::new(0.0, 0.0, r - 1e-6), r, m)).unwrap();
-        let osc = w.add_particle(ParticleSpec::at(V3::new(0.0, 0.03, 0.03), r, m)).unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: V3::ZERO,
+                normal: V3::Z,
+            },
+            material: m,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+        let held = w
+            .add_particle(ParticleSpec::at(V3::new(0.0, 0.0, r - 1e-6), r, m))
+            .unwrap();
+        let osc = w
+            .add_particle(ParticleSpec::at(V3::new(0.0, 0.03, 0.03), r, m))
+            .unwrap();
         w.run(50_000).unwrap(); // settle
         let x0 = w.positions()[w.index_of(held).unwrap()];
         let builds0 = w.stats().list_builds;
@@ -91,7 +144,11 @@ fn history_survives_rebuilds() {
             let mass = w.masses()[i];
             let g = w.config().gravity;
             w.set_external(i, g * (-mass), V3::ZERO).unwrap();
-            let v = if oscillate { 0.2 * (s as f64 * 2e-6 * 200.0).cos() } else { 0.0 };
+            let v = if oscillate {
+                0.2 * (s as f64 * 2e-6 * 200.0).cos()
+            } else {
+                0.0
+            };
             w.set_velocity(i, V3::new(v, 0.0, 0.0), V3::ZERO).unwrap();
             w.step().unwrap();
         }
@@ -102,6 +159,12 @@ fn history_survives_rebuilds() {
     let (d_busy, b_busy) = run(true);
     assert!(b_quiet <= 1, "quiet run rebuilt {b_quiet} times");
     assert!(b_busy > 300, "busy run rebuilt only {b_busy} times");
-    assert!(d_quiet.norm() < 1e-8, "held sphere moved {d_quiet:?} without rebuilds");
-    assert!((d_busy - d_quiet).norm() < 1e-9, "rebuilds changed the held sphere: {d_busy:?} vs {d_quiet:?}");
+    assert!(
+        d_quiet.norm() < 1e-8,
+        "held sphere moved {d_quiet:?} without rebuilds"
+    );
+    assert!(
+        (d_busy - d_quiet).norm() < 1e-9,
+        "rebuilds changed the held sphere: {d_busy:?} vs {d_quiet:?}"
+    );
 }
