@@ -459,3 +459,38 @@ fn overflow_during_a_step_is_non_finite_naming_the_particle() {
         "{e:?}"
     );
 }
+
+#[test]
+fn add_particles_is_all_or_none() {
+    let mut w = small(10);
+    let good = at(0.0, 0.0, 0.0);
+    let bad = ParticleSpec {
+        radius: -1.0,
+        ..at(0.005, 0.0, 0.0)
+    };
+    let h = w.state_hash();
+    let e = w.add_particles(&[good, good, bad]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::InvalidParameter {
+                what: "particle radius",
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(w.len(), 0);
+    assert_eq!(w.state_hash(), h, "a refused batch must change nothing");
+    let too_many = vec![good; 11];
+    assert!(matches!(
+        w.add_particles(&too_many),
+        Err(Error::Capacity {
+            kind: CapacityKind::Particles,
+            ..
+        })
+    ));
+    assert_eq!(w.len(), 0);
+    let first = w.add_particles(&[good, at(0.005, 0.0, 0.0)]).unwrap();
+    assert_eq!((first, w.len(), w.next_id()), (0, 2, 2));
+}

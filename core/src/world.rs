@@ -531,9 +531,9 @@ impl World {
         Ok(self.walls.len() as u32 - 1)
     }
 
-    /// Add a particle; returns its id (ids are stable and never reused).
-    pub fn add_particle(&mut self, p: ParticleSpec) -> Result<u32> {
-        let id = self.next_id;
+    /// Check a particle as [`World::add_particle`] would, without adding it. `id` is the id it
+    /// would get (used in error values).
+    pub fn check_particle(&self, p: &ParticleSpec, id: u32) -> Result<()> {
         check_v3("position", p.position, Some(id))?;
         check_v3("velocity", p.velocity, Some(id))?;
         check_v3("angular velocity", p.omega, Some(id))?;
@@ -557,7 +557,7 @@ impl World {
                 valid: "<= max_radius set at creation",
             });
         }
-        let m = *self.materials.get(p.material)?;
+        let m = self.materials.get(p.material)?;
         if m.rigid {
             return Err(Error::Unsupported {
                 what: "a particle of a rigid material",
@@ -566,6 +566,46 @@ impl World {
         if !self.inside(p.position) {
             return Err(self.out_of_domain(id, p.position));
         }
+        Ok(())
+    }
+
+    /// Add particles all or none: every spec is checked (and the capacity) before any is added.
+    /// Returns the id of the first; the others follow consecutively.
+    pub fn add_particles(&mut self, ps: &[ParticleSpec]) -> Result<u32> {
+        let first = self.next_id;
+        if self.len() + ps.len() > self.cfg.capacity.particles as usize {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Particles,
+                capacity: self.cfg.capacity.particles as u64,
+                needed: (self.len() + ps.len()) as u64,
+            });
+        }
+        if (first as u64) + ps.len() as u64 >= u32::MAX as u64 {
+            return Err(Error::Capacity {
+                kind: CapacityKind::Particles,
+                capacity: u32::MAX as u64,
+                needed: first as u64 + ps.len() as u64,
+            });
+        }
+        for (k, p) in ps.iter().enumerate() {
+            self.check_particle(p, first + k as u32)?;
+        }
+        for p in ps {
+            self.add_particle(*p)?;
+        }
+        Ok(first)
+    }
+
+    /// The id the next added particle gets.
+    pub fn next_id(&self) -> u32 {
+        self.next_id
+    }
+
+    /// Add a particle; returns its id (ids are stable and never reused).
+    pub fn add_particle(&mut self, p: ParticleSpec) -> Result<u32> {
+        let id = self.next_id;
+        self.check_particle(&p, id)?;
+        let m = *self.materials.get(p.material)?;
         if self.len() >= self.cfg.capacity.particles as usize {
             return Err(Error::Capacity {
                 kind: CapacityKind::Particles,
@@ -678,6 +718,14 @@ impl World {
     }
     pub fn torques(&self) -> &[V3] {
         &self.torque
+    }
+    /// External forces per particle (as set by [`World::set_external`]).
+    pub fn external_forces(&self) -> &[V3] {
+        &self.ext_force
+    }
+    /// External torques per particle.
+    pub fn external_torques(&self) -> &[V3] {
+        &self.ext_torque
     }
     pub fn stats(&self) -> Stats {
         self.stats
