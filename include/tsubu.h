@@ -98,6 +98,10 @@ enum tsubu_result
     // A panic inside the library was caught at the boundary. The world it happened in refuses
     // every further mutating call (free it).
     TSUBU_RESULT_PANIC = 11,
+    // A scene file (TOML) is invalid: the detail names the key, the line and what is valid.
+    TSUBU_RESULT_SCENE = 12,
+    // A file could not be read (the detail names the path and the reason).
+    TSUBU_RESULT_IO = 13,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -885,6 +889,29 @@ tsubu_result tsubu_last_error(char *buf, size_t len);
 //
 // Thread safety: may be called from any thread at any time.
 const char *tsubu_result_message(uint32_t code);
+
+// Create a world from a scene file's text (TOML, UTF-8, `len` bytes; it need not be
+// NUL-terminated), with the materials, walls and inserted particles it describes. The scene's
+// step count is written to `out_steps` unless it is NULL. Output settings of the scene are
+// ignored: the caller steps the world itself.
+//
+// Errors: `TSUBU_RESULT_NULL_ARGUMENT`, `TSUBU_RESULT_INVALID_ARGUMENT` (not UTF-8),
+// `TSUBU_RESULT_SCENE` (the detail in `tsubu_last_error` names the key, the line and what is
+// valid). `*out_world` is written only on success.
+//
+// Thread safety: may be called from any thread; it touches no existing world.
+tsubu_result tsubu_world_from_scene_toml(const char *toml,
+                                         size_t len,
+                                         uint64_t *out_steps,
+                                         struct tsubu_world **out_world);
+
+// Create a world from a scene file (path: NUL-terminated, UTF-8). As
+// `tsubu_world_from_scene_toml`, plus `TSUBU_RESULT_IO` when the file cannot be read.
+//
+// Thread safety: may be called from any thread; it touches no existing world.
+tsubu_result tsubu_world_from_scene_file(const char *path,
+                                         uint64_t *out_steps,
+                                         struct tsubu_world **out_world);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -359,19 +359,24 @@ pub unsafe extern "C" fn tsubu_world_new(
             ));
         }
         let world = World::new(cfg)?;
-        let h = Box::new(tsubu_world {
-            magic: MAGIC,
-            world,
-            last_error: Mutex::new(String::with_capacity(256)),
-            ids: Mutex::new(IdMap {
-                valid: false,
-                sorted: Vec::with_capacity(cap.particles as usize),
-            }),
-            panicked: AtomicBool::new(false),
-        });
-        unsafe { write(out, Box::into_raw(h)) };
+        unsafe { write(out, into_handle(world)) };
         Ok(())
     })
+}
+
+/// Wrap a world in a new handle (owned by the caller, released by `tsubu_world_free`).
+pub(crate) fn into_handle(world: World) -> *mut tsubu_world {
+    let n = world.config().capacity.particles as usize;
+    Box::into_raw(Box::new(tsubu_world {
+        magic: MAGIC,
+        world,
+        last_error: Mutex::new(String::with_capacity(256)),
+        ids: Mutex::new(IdMap {
+            valid: false,
+            sorted: Vec::with_capacity(n),
+        }),
+        panicked: AtomicBool::new(false),
+    }))
 }
 
 /// Release a world and everything it owns (its views become invalid). `tsubu_world_free(NULL)`

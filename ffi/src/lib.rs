@@ -25,11 +25,13 @@
 
 pub mod api;
 pub mod result;
+pub mod scene;
 pub mod types;
 mod util;
 
 pub use api::*;
 pub use result::*;
+pub use scene::*;
 pub use types::*;
 
 /// Major version of the library (matches `Cargo.toml`; tested).

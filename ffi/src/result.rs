@@ -42,14 +42,18 @@ pub enum tsubu_result {
     /// A panic inside the library was caught at the boundary. The world it happened in refuses
     /// every further mutating call (free it).
     Panic = 11,
+    /// A scene file (TOML) is invalid: the detail names the key, the line and what is valid.
+    Scene = 12,
+    /// A file could not be read (the detail names the path and the reason).
+    Io = 13,
 }
 
 /// Every code, in numeric order (for tests and tables; not part of the C header).
-pub fn all_results() -> [tsubu_result; 12] {
+pub fn all_results() -> [tsubu_result; 14] {
     ALL
 }
 
-const ALL: [tsubu_result; 12] = [
+const ALL: [tsubu_result; 14] = [
     tsubu_result::Ok,
     tsubu_result::NullArgument,
     tsubu_result::InvalidArgument,
@@ -62,6 +66,8 @@ const ALL: [tsubu_result; 12] = [
     tsubu_result::Unsupported,
     tsubu_result::Poisoned,
     tsubu_result::Panic,
+    tsubu_result::Scene,
+    tsubu_result::Io,
 ];
 
 /// The result code of a core error.
@@ -93,6 +99,8 @@ fn message(code: u32) -> &'static str {
         9 => "unsupported\0",
         10 => "the world failed in an earlier step\0",
         11 => "internal panic caught at the C boundary\0",
+        12 => "invalid scene file\0",
+        13 => "file could not be read\0",
         _ => "unknown result code\0",
     }
 }
@@ -118,7 +126,7 @@ mod tests {
             let m = message(i as u32);
             assert!(m.ends_with('\0') && m.len() > 1 && m != "unknown result code\0");
         }
-        assert_eq!(message(12), "unknown result code\0");
+        assert_eq!(message(14), "unknown result code\0");
         assert_eq!(message(u32::MAX), "unknown result code\0");
     }
 }

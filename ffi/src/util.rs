@@ -104,6 +104,8 @@ fn short_name(c: tsubu_result) -> &'static str {
         tsubu_result::Unsupported => "TSUBU_RESULT_UNSUPPORTED",
         tsubu_result::Poisoned => "TSUBU_RESULT_POISONED",
         tsubu_result::Panic => "TSUBU_RESULT_PANIC",
+        tsubu_result::Scene => "TSUBU_RESULT_SCENE",
+        tsubu_result::Io => "TSUBU_RESULT_IO",
     }
 }
 

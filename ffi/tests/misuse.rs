@@ -148,7 +148,7 @@ fn free_null_is_a_no_op_and_results_have_messages() {
         assert!(!m.to_bytes().is_empty());
         assert_ne!(m.to_str().unwrap(), "unknown result code");
     }
-    let m = unsafe { CStr::from_ptr(tsubu_result_message(12)) };
+    let m = unsafe { CStr::from_ptr(tsubu_result_message(all_results().len() as u32)) };
     assert_eq!(m.to_str().unwrap(), "unknown result code");
 }
 
