@@ -1,4 +1,6 @@
 //! Worlds from scene files: the same TOML scenes the `tsubu` CLI runs (`docs/SCENES.md`).
+// Exported functions state their pointer contracts in plain words in each comment (as api.rs).
+#![allow(clippy::missing_safety_doc)]
 
 use crate::api::{into_handle, tsubu_world};
 use crate::result::tsubu_result;
