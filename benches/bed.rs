@@ -119,8 +119,9 @@ impl Scene {
             w.add_wall(Wall {
                 shape: WallShape::Plane { point, normal },
                 material: m,
-                // Not `WallMotion::default()`: its `end` is +inf, which serde_json writes as
-                // `null` and cannot read back, so the cached checkpoint would not load.
+                // A finite `end`, stated here because cores before 9d71501 defaulted to +inf,
+                // which serde_json writes as `null` and cannot read back (the cache would not
+                // load).
                 motion: WallMotion {
                     end: f64::MAX,
                     ..WallMotion::default()
