@@ -149,6 +149,11 @@ fn run_example(exe: &Path, check: impl Fn(&str)) -> String {
             exe.display()
         ));
     } else {
+        // CI (.ci/run sets CI=true and installs valgrind) must not skip the memory check.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "valgrind is required under CI (.ci/run installs it)"
+        );
         say(&format!(
             "valgrind not found: {} ran without it (install valgrind to check for memory \
              errors and leaks)",
