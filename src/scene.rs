@@ -574,7 +574,7 @@ impl InsertSpec {
             InsertKind::Lattice {
                 spacing, max_count, ..
             } => {
-                let (lo, hi) = region_bounds(&self.region);
+                let (lo, hi) = self.region.bounds();
                 let n = |l: f64, h: f64| ((h - l) / spacing + 1e-9).floor().max(0.0) as u64;
                 let sites = n(lo.x, hi.x)
                     .saturating_mul(n(lo.y, hi.y))
@@ -585,22 +585,6 @@ impl InsertSpec {
                 }
             }
         }
-    }
-}
-
-fn region_bounds(r: &Region) -> (V3, V3) {
-    match *r {
-        Region::Box { lo, hi } => (lo, hi),
-        Region::Cylinder {
-            cx,
-            cy,
-            radius,
-            z_lo,
-            z_hi,
-        } => (
-            V3::new(cx - radius, cy - radius, z_lo),
-            V3::new(cx + radius, cy + radius, z_hi),
-        ),
     }
 }
 
@@ -1388,7 +1372,7 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 }
             }
         };
-        let (rlo, rhi) = region_bounds(&region);
+        let (rlo, rhi) = region.bounds();
         if rlo.x < lo.x
             || rlo.y < lo.y
             || rlo.z < lo.z

@@ -60,8 +60,8 @@ impl Region {
         }
         Ok(())
     }
-    /// Bounding box.
-    fn bounds(&self) -> (V3, V3) {
+    /// Axis-aligned bounding box (lo, hi).
+    pub fn bounds(&self) -> (V3, V3) {
         match *self {
             Region::Box { lo, hi } => (lo, hi),
             Region::Cylinder {
