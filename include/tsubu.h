@@ -102,6 +102,9 @@ enum tsubu_result
     TSUBU_RESULT_SCENE = 12,
     // A file could not be read (the detail names the path and the reason).
     TSUBU_RESULT_IO = 13,
+    // A step ended with a contact overlapping by more than the allowed fraction of the radius
+    // (the detail names the particles and the overlap); the world is poisoned.
+    TSUBU_RESULT_EXCESSIVE_OVERLAP = 14,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -343,6 +346,9 @@ typedef struct tsubu_timestep_check {
     double characteristic_velocity;
     // 1 skips the check on purpose, 0 keeps it (default 0).
     uint32_t allow_unstable;
+    // Largest overlap allowed in any contact as a fraction of the smaller radius (default
+    // 0.5); a step ending with a larger one fails with `TSUBU_RESULT_EXCESSIVE_OVERLAP`.
+    double max_overlap_fraction;
 } tsubu_timestep_check;
 
 // Everything fixed when a world is created. Fill it with `tsubu_world_config_init`, then

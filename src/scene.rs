@@ -360,6 +360,7 @@ struct TimestepDef {
     collision_fraction: Option<S<f64>>,
     characteristic_velocity: Option<S<f64>>,
     allow_unstable: Option<S<bool>>,
+    max_overlap_fraction: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -944,6 +945,13 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
             .as_ref()
             .map(|b| *b.get_ref())
             .unwrap_or(false);
+        timestep.max_overlap_fraction = cx.opt_range(
+            "timestep_check.max_overlap_fraction",
+            &t.max_overlap_fraction,
+            timestep.max_overlap_fraction,
+            |x| x > 0.0 && x <= 2.0,
+            "in (0, 2]",
+        )?;
     }
 
     // [materials.NAME]

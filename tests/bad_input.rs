@@ -494,3 +494,102 @@ fn add_particles_is_all_or_none() {
     let first = w.add_particles(&[good, at(0.005, 0.0, 0.0)]).unwrap();
     assert_eq!((first, w.len(), w.next_id()), (0, 2, 2));
 }
+
+/// Soft spheres at 100 m/s: the time-step guard (20 steps per collision) accepts the step, but
+/// the Hertz overlap would exceed the radius and the spheres would tunnel through a thin wall
+/// or each other. The overlap guard refuses the step instead, naming the particles.
+#[test]
+fn soft_spheres_at_100_m_s_are_refused_not_tunnelled() {
+    let soft = Material::new(1e7, 0.3, 2500.0);
+    let r = 1e-3;
+    for wall in [false, true] {
+        let mut cfg = WorldConfig::new(
+            1e-6,
+            V3::new(-0.1, -0.1, -0.1),
+            V3::new(0.1, 0.1, 0.1),
+            r,
+            2,
+        );
+        cfg.gravity = V3::ZERO;
+        cfg.contact = ContactModel {
+            tangential: Tangential::None,
+            ..ContactModel::default()
+        };
+        cfg.default_pair = pair(1.0, 0.0);
+        cfg.timestep.characteristic_velocity = 100.0;
+        let mut w = World::new(cfg).unwrap();
+        w.add_material(soft).unwrap();
+        let ids: Vec<u32> = if wall {
+            let rigid = w.add_material(Material::rigid()).unwrap();
+            w.add_wall(Wall {
+                shape: WallShape::Rect {
+                    center: V3::ZERO,
+                    normal: V3::Z,
+                    u: V3::X,
+                    half_u: 0.02,
+                    half_v: 0.02,
+                },
+                material: rigid,
+                motion: WallMotion::default(),
+            })
+            .unwrap();
+            vec![w
+                .add_particle(ParticleSpec {
+                    velocity: V3::new(0.0, 0.0, -100.0),
+                    ..ParticleSpec::at(V3::new(0.0, 0.0, 1.2 * r), r, 0)
+                })
+                .unwrap()]
+        } else {
+            [-1.0, 1.0]
+                .iter()
+                .map(|s| {
+                    w.add_particle(ParticleSpec {
+                        velocity: V3::new(-s * 50.0, 0.0, 0.0),
+                        ..ParticleSpec::at(V3::new(s * 1.1 * r, 0.0, 0.0), r, 0)
+                    })
+                    .unwrap()
+                })
+                .collect()
+        };
+        let (_, col) = w.critical_steps();
+        let dt = 0.05 * col * 0.999;
+        let mut cfg2 = *w.config();
+        cfg2.dt = dt;
+        // Rebuild at the largest accepted dt (the config is fixed at creation).
+        let mut w2 = World::new(cfg2).unwrap();
+        for m in w.materials().materials() {
+            w2.add_material(*m).unwrap();
+        }
+        for wl in w.walls() {
+            w2.add_wall(*wl).unwrap();
+        }
+        for i in 0..w.len() {
+            w2.add_particle(ParticleSpec {
+                velocity: w.velocities()[i],
+                ..ParticleSpec::at(w.positions()[i], r, 0)
+            })
+            .unwrap();
+        }
+        let mut err = None;
+        for _ in 0..2000 {
+            if let Err(e) = w2.step() {
+                err = Some(e);
+                break;
+            }
+        }
+        match err {
+            Some(Error::ExcessiveOverlap {
+                id,
+                other,
+                overlap,
+                radius,
+                limit,
+            }) => {
+                assert!(ids.contains(&id), "names a particle of the scene");
+                assert_eq!(other.is_none(), wall);
+                assert!(overlap > limit * radius && limit == 0.5);
+            }
+            other => panic!("wall {wall}: expected ExcessiveOverlap, got {other:?}"),
+        }
+    }
+}

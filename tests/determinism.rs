@@ -61,15 +61,16 @@ fn scene(rolling: Rolling, n: u32) -> World {
         .unwrap();
     }
     w.add_wall(Wall {
+        // A tube above the fill region, lowered into the falling particles.
         shape: WallShape::Cylinder {
-            base: V3::new(0.0, 0.0, -half),
+            base: V3::new(0.0, 0.0, 2.55 * half),
             axis: V3::Z,
             radius: 0.9 * half,
-            length: 0.5 * half,
+            length: 0.4 * half,
         },
         material: steel,
         motion: WallMotion {
-            velocity: V3::new(0.0, 0.0, 0.05),
+            velocity: V3::new(0.0, 0.0, -0.05),
             start: 0.0,
             end: 1.0,
         },
@@ -166,6 +167,6 @@ fn golden_hashes() {
     assert!(bad.is_empty(), "golden hashes moved:\n{}", bad.join("\n"));
 }
 
-const GOLDEN_NONE: u64 = 0x0d9cf9b5ec4742f5;
-const GOLDEN_CDT: u64 = 0x81d354516605b78b;
-const GOLDEN_EPSD: u64 = 0x05020c188dbf8f06;
+const GOLDEN_NONE: u64 = 0x18424c8d771caeaf;
+const GOLDEN_CDT: u64 = 0xda7b1033da5228b8;
+const GOLDEN_EPSD: u64 = 0x7f7123aaed7cf7da;

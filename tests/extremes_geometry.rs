@@ -29,6 +29,10 @@ fn cfg(dt: f64, rmax: f64, half: f64, n: u32) -> WorldConfig {
         friction: 0.3,
         ..PairProps::default()
     };
+    // These scenes overlap by a whole radius on purpose (coincident centres, a centre on a
+    // wall) to check the state stays finite: the overlap guard is switched off here
+    // and tested at its default in `the_overlap_guard_refuses_degenerate_overlaps`.
+    c.timestep.max_overlap_fraction = 1e3;
     c
 }
 
@@ -491,4 +495,33 @@ fn particles_on_the_domain_boundary() {
     assert_eq!(w.removed_log()[0].id, 0);
     assert_eq!(w.len(), 1);
     assert_eq!(w.positions()[0], V3::new(-H, 0.0, 0.0));
+}
+
+#[test]
+fn the_overlap_guard_refuses_degenerate_overlaps() {
+    const R: f64 = 1e-3;
+    let mut c = cfg(1e-7, R, 0.1, 2);
+    c.timestep.max_overlap_fraction = TimestepCheck::default().max_overlap_fraction;
+    let mut w = World::new(c).unwrap();
+    w.add_material(material()).unwrap();
+    let a = w.add_particle(ParticleSpec::at(V3::ZERO, R, 0)).unwrap();
+    let b = w.add_particle(ParticleSpec::at(V3::ZERO, R, 0)).unwrap();
+    match w.step() {
+        Err(e @ Error::ExcessiveOverlap { .. }) => {
+            let Error::ExcessiveOverlap {
+                id, other, overlap, ..
+            } = e.clone()
+            else {
+                unreachable!()
+            };
+            assert_eq!((id.min(other.unwrap()), id.max(other.unwrap())), (a, b));
+            assert!((overlap - 2.0 * R).abs() < 1e-15);
+            let s = e.to_string();
+            assert!(
+                s.contains(&format!("id {a}")) && s.contains(&format!("id {b}")),
+                "{s}"
+            );
+        }
+        other => panic!("expected ExcessiveOverlap, got {other:?}"),
+    }
 }

@@ -76,6 +76,17 @@ pub enum Error {
         lo: [f64; 3],
         hi: [f64; 3],
     },
+    /// A contact overlaps by more than the allowed fraction of the smaller radius
+    /// (`TimestepCheck::max_overlap_fraction`): the impact is too fast for the stiffness, or
+    /// the particles were placed overlapping.
+    ExcessiveOverlap {
+        id: u32,
+        /// The other particle, or `None` for a wall.
+        other: Option<u32>,
+        overlap: f64,
+        radius: f64,
+        limit: f64,
+    },
     /// A material index that does not exist.
     UnknownMaterial { index: u32, count: u32 },
     /// A particle id that does not exist (never existed, or was removed).
@@ -133,6 +144,26 @@ impl fmt::Display for Error {
                 fmt3(f, lo)?;
                 write!(f, " to ")?;
                 fmt3(f, hi)
+            }
+            Error::ExcessiveOverlap {
+                id,
+                other,
+                overlap,
+                radius,
+                limit,
+            } => {
+                match other {
+                    Some(o) => write!(f, "particles id {id} and id {o} overlap")?,
+                    None => write!(f, "particle id {id} overlaps a wall")?,
+                }
+                write!(
+                    f,
+                    " by {overlap:e} m = {:.3} of the radius {radius:e} m (allowed {limit}): \
+                     the impact is too fast for the stiffness (stiffer material, lower impact \
+                     speed) or the particles were placed overlapping; raise \
+                     timestep_check.max_overlap_fraction only on purpose",
+                    overlap / radius
+                )
             }
             Error::UnknownMaterial { index, count } => write!(
                 f,

@@ -38,6 +38,44 @@ where
     }
 }
 
+/// As [`chunks2`], reducing the per-chunk results with `op` (exactly associative and
+/// commutative, as in [`chunks3_reduce`]).
+#[allow(clippy::too_many_arguments)]
+pub fn chunks2_reduce<A, B, R, F, O>(
+    a: &mut [A],
+    ca: usize,
+    b: &mut [B],
+    cb: usize,
+    identity: R,
+    f: F,
+    op: O,
+) -> R
+where
+    A: Send,
+    B: Send,
+    R: Send + Sync + Copy,
+    F: Fn(usize, &mut [A], &mut [B]) -> R + Sync + Send,
+    O: Fn(R, R) -> R + Sync + Send,
+{
+    #[cfg(feature = "rayon")]
+    {
+        use rayon::prelude::*;
+        a.par_chunks_mut(ca)
+            .zip(b.par_chunks_mut(cb))
+            .enumerate()
+            .map(|(i, (x, y))| f(i, x, y))
+            .reduce(|| identity, &op)
+    }
+    #[cfg(not(feature = "rayon"))]
+    {
+        let mut acc = identity;
+        for (i, (x, y)) in a.chunks_mut(ca).zip(b.chunks_mut(cb)).enumerate() {
+            acc = op(acc, f(i, x, y));
+        }
+        acc
+    }
+}
+
 /// Run `f(chunk_index, a, b, c)` over equal chunks of three arrays and reduce the per-chunk
 /// results with `op`, which must be exactly associative and commutative (max, min, integer
 /// addition) so the result does not depend on scheduling.

@@ -66,6 +66,11 @@ pub struct TimestepCheck {
     pub characteristic_velocity: f64,
     /// Skip the check on purpose.
     pub allow_unstable: bool,
+    /// Largest overlap allowed in any contact, as a fraction of the smaller radius (default
+    /// 0.5). A step that ends with a larger overlap fails with [`Error::ExcessiveOverlap`]
+    /// naming the particles: beyond it the contact law is meaningless and spheres can tunnel
+    /// through each other or through thin walls (soft spheres at high impact speed).
+    pub max_overlap_fraction: f64,
 }
 
 impl Default for TimestepCheck {
@@ -75,6 +80,7 @@ impl Default for TimestepCheck {
             collision_fraction: 0.05,
             characteristic_velocity: 1.0,
             allow_unstable: false,
+            max_overlap_fraction: 0.5,
         }
     }
 }
@@ -387,6 +393,7 @@ impl World {
             "characteristic velocity",
             cfg.timestep.characteristic_velocity,
         )?;
+        positive("max_overlap_fraction", cfg.timestep.max_overlap_fraction)?;
         cfg.contact.validate()?;
         cfg.default_pair.validate()?;
         if cfg.capacity.particles == 0 || cfg.capacity.particles > (u32::MAX - 1) / 2 {
@@ -903,7 +910,8 @@ impl World {
             if !self.lists_valid {
                 self.rebuild()?;
             }
-            self.compute_forces(0.0);
+            let bad = self.compute_forces(0.0);
+            self.check_overlap(bad)?;
             self.forces_valid = true;
         }
         let dt = self.cfg.dt;
@@ -999,7 +1007,8 @@ impl World {
             self.rebuild()?;
         }
         // Stage 3: forces at the new positions (half-step velocities), history advanced by dt.
-        self.compute_forces(dt);
+        let bad = self.compute_forces(dt);
+        self.check_overlap(bad)?;
         // Stage 4: second half kick.
         {
             let force = &self.force;
@@ -1344,23 +1353,28 @@ impl World {
 
     /// Evaluate all contact forces and gather them per particle (fixed order: own pairs in list
     /// order, then pairs as partner in pair order, then walls in list order).
-    fn compute_forces(&mut self, dt_hist: f64) {
+    /// Returns the first pair entry and the first wall entry (lowest index, `u32::MAX` for
+    /// none) whose overlap exceeds `max_overlap_fraction` of the smaller radius.
+    fn compute_forces(&mut self, dt_hist: f64) -> (u32, u32) {
         let stride = self.stride as usize;
         let hl = self.cfg.contact.history_len();
         let model = self.cfg.contact;
+        let lim = self.cfg.timestep.max_overlap_fraction;
         // Pair kernel.
-        {
+        let bad_pair = {
             let mut pair_out = core::mem::take(&mut self.scratch.pair_out);
             let mut hist = core::mem::take(&mut self.lists.pair_hist);
-            {
+            let bad_pair = {
                 let this = &*self;
-                par::chunks2(
+                par::chunks2_reduce(
                     &mut pair_out,
                     par::CONTACT_CHUNK,
                     &mut hist,
                     par::CONTACT_CHUNK * stride,
+                    u32::MAX,
                     |ci, out, hist| {
                         let base = ci * par::CONTACT_CHUNK;
+                        let mut bad = u32::MAX;
                         for l in 0..out.len() {
                             let k = base + l;
                             let i = this.lists.pair_i[k] as usize;
@@ -1374,6 +1388,11 @@ impl World {
                                     out[l] = PairOut::default();
                                 }
                                 Some((g, ai, aj)) => {
+                                    if g.delta > lim * math::min(this.radius[i], this.radius[j])
+                                        && bad == u32::MAX
+                                    {
+                                        bad = k as u32;
+                                    }
                                     let n = g.n;
                                     let vi = this.vel[i] + this.omega[i].cross(n * ai);
                                     let vj = this.vel[j] + this.omega[j].cross(n * (-aj));
@@ -1391,25 +1410,30 @@ impl World {
                                 }
                             }
                         }
+                        bad
                     },
-                );
-            }
+                    u32::min,
+                )
+            };
             self.scratch.pair_out = pair_out;
             self.lists.pair_hist = hist;
-        }
+            bad_pair
+        };
         // Wall kernel.
-        {
+        let bad_wall = {
             let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
             let mut hist = core::mem::take(&mut self.lists.wall_hist);
-            {
+            let bad_wall = {
                 let this = &*self;
-                par::chunks2(
+                par::chunks2_reduce(
                     &mut wall_out,
                     par::CONTACT_CHUNK,
                     &mut hist,
                     par::CONTACT_CHUNK * stride,
+                    u32::MAX,
                     |ci, out, hist| {
                         let base = ci * par::CONTACT_CHUNK;
+                        let mut bad = u32::MAX;
                         for l in 0..out.len() {
                             let k = base + l;
                             let p = this.lists.wall_p[k] as usize;
@@ -1424,6 +1448,9 @@ impl World {
                                     out[l] = WallOut::default();
                                 }
                                 Some((g, a)) => {
+                                    if g.delta > lim * this.radius[p] && bad == u32::MAX {
+                                        bad = k as u32;
+                                    }
                                     let n = g.n;
                                     let vp = this.vel[p] + this.omega[p].cross(n * a);
                                     let vw = this.scratch.wall_velocity[w];
@@ -1445,12 +1472,15 @@ impl World {
                                 }
                             }
                         }
+                        bad
                     },
-                );
-            }
+                    u32::min,
+                )
+            };
             self.scratch.wall_out = wall_out;
             self.lists.wall_hist = hist;
-        }
+            bad_wall
+        };
         // Gather.
         {
             let g = self.cfg.gravity;
@@ -1500,5 +1530,41 @@ impl World {
             let w = self.lists.wall_w[k] as usize;
             s.wall_force[w] -= o.f;
         }
+        (bad_pair, bad_wall)
+    }
+
+    /// Turn the first excessive overlap found by [`World::compute_forces`] into an error naming
+    /// the particle(s) (pairs are reported before walls).
+    fn check_overlap(&self, bad: (u32, u32)) -> Result<()> {
+        let limit = self.cfg.timestep.max_overlap_fraction;
+        if bad.0 != u32::MAX {
+            let k = bad.0 as usize;
+            let i = self.lists.pair_i[k] as usize;
+            let j = self.lists.pair_j[k] as usize;
+            let d = self.radius[i] + self.radius[j] - (self.pos[j] - self.pos[i]).norm();
+            return Err(Error::ExcessiveOverlap {
+                id: self.id[i],
+                other: Some(self.id[j]),
+                overlap: d,
+                radius: math::min(self.radius[i], self.radius[j]),
+                limit,
+            });
+        }
+        if bad.1 != u32::MAX {
+            let k = bad.1 as usize;
+            let p = self.lists.wall_p[k] as usize;
+            let w = self.lists.wall_w[k] as usize;
+            let (_, sd) = self.walls[w]
+                .shape
+                .closest(self.pos[p], self.scratch.wall_offset[w]);
+            return Err(Error::ExcessiveOverlap {
+                id: self.id[p],
+                other: None,
+                overlap: self.radius[p] - sd,
+                radius: self.radius[p],
+                limit,
+            });
+        }
+        Ok(())
     }
 }

@@ -46,14 +46,17 @@ pub enum tsubu_result {
     Scene = 12,
     /// A file could not be read (the detail names the path and the reason).
     Io = 13,
+    /// A step ended with a contact overlapping by more than the allowed fraction of the radius
+    /// (the detail names the particles and the overlap); the world is poisoned.
+    ExcessiveOverlap = 14,
 }
 
 /// Every code, in numeric order (for tests and tables; not part of the C header).
-pub fn all_results() -> [tsubu_result; 14] {
+pub fn all_results() -> [tsubu_result; 15] {
     ALL
 }
 
-const ALL: [tsubu_result; 14] = [
+const ALL: [tsubu_result; 15] = [
     tsubu_result::Ok,
     tsubu_result::NullArgument,
     tsubu_result::InvalidArgument,
@@ -68,6 +71,7 @@ const ALL: [tsubu_result; 14] = [
     tsubu_result::Panic,
     tsubu_result::Scene,
     tsubu_result::Io,
+    tsubu_result::ExcessiveOverlap,
 ];
 
 /// The result code of a core error.
@@ -82,6 +86,7 @@ pub fn code_of(e: &Error) -> tsubu_result {
         Error::BadId { .. } => tsubu_result::BadId,
         Error::Unsupported { .. } => tsubu_result::Unsupported,
         Error::Poisoned => tsubu_result::Poisoned,
+        Error::ExcessiveOverlap { .. } => tsubu_result::ExcessiveOverlap,
     }
 }
 
@@ -101,6 +106,7 @@ fn message(code: u32) -> &'static str {
         11 => "internal panic caught at the C boundary\0",
         12 => "invalid scene file\0",
         13 => "file could not be read\0",
+        14 => "overlap larger than the allowed fraction of the radius\0",
         _ => "unknown result code\0",
     }
 }
@@ -126,7 +132,7 @@ mod tests {
             let m = message(i as u32);
             assert!(m.ends_with('\0') && m.len() > 1 && m != "unknown result code\0");
         }
-        assert_eq!(message(14), "unknown result code\0");
+        assert_eq!(message(15), "unknown result code\0");
         assert_eq!(message(u32::MAX), "unknown result code\0");
     }
 }

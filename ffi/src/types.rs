@@ -199,6 +199,9 @@ pub struct tsubu_timestep_check {
     pub characteristic_velocity: f64,
     /// 1 skips the check on purpose, 0 keeps it (default 0).
     pub allow_unstable: u32,
+    /// Largest overlap allowed in any contact as a fraction of the smaller radius (default
+    /// 0.5); a step ending with a larger one fails with `TSUBU_RESULT_EXCESSIVE_OVERLAP`.
+    pub max_overlap_fraction: f64,
 }
 
 /// Everything fixed when a world is created. Fill it with `tsubu_world_config_init`, then
@@ -550,6 +553,7 @@ impl tsubu_world_config {
                 collision_fraction: c.timestep.collision_fraction,
                 characteristic_velocity: c.timestep.characteristic_velocity,
                 allow_unstable: c.timestep.allow_unstable as u32,
+                max_overlap_fraction: c.timestep.max_overlap_fraction,
             },
         }
     }
@@ -583,6 +587,10 @@ impl tsubu_world_config {
                     t.characteristic_velocity,
                 )?,
                 allow_unstable: flag("config.timestep.allow_unstable", t.allow_unstable)?,
+                max_overlap_fraction: fin(
+                    "config.timestep.max_overlap_fraction",
+                    t.max_overlap_fraction,
+                )?,
             },
         })
     }

@@ -106,6 +106,7 @@ fn short_name(c: tsubu_result) -> &'static str {
         tsubu_result::Panic => "TSUBU_RESULT_PANIC",
         tsubu_result::Scene => "TSUBU_RESULT_SCENE",
         tsubu_result::Io => "TSUBU_RESULT_IO",
+        tsubu_result::ExcessiveOverlap => "TSUBU_RESULT_EXCESSIVE_OVERLAP",
     }
 }
 
