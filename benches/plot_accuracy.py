@@ -150,7 +150,7 @@ def stability():
                 "x",
                 ms=8,
                 color=COLORS[law],
-                label=f"{law}: run failed (particle left the box)",
+                label=f"{law}: run failed (blew up)",
             )
     ax.axhline(1e-3, color="red", lw=1, label="1e-3 per simulated s")
     guard_lines(ax, guards)
