@@ -8,6 +8,7 @@
 //! dt_max/4: 1.7e-6; dt_max/8: 3.2e-7; dt_max/10: 2.2e-7. A denser box (35 mm, fraction 0.1)
 //! gives 4.9e-4 at dt_max and 1.1e-6 at dt_max/8. Hence dt = dt_max/10 here.
 mod common;
+use common::add_box_walls;
 use tsubu_core::insert::{fill_random, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::*;
 
@@ -43,24 +44,7 @@ fn build(dt: f64, gravity: V3) -> World {
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(1e8, 0.3, 2500.0)).unwrap();
     let rigid = w.add_material(Material::rigid()).unwrap();
-    for (p, n) in [
-        (V3::new(-h, 0.0, 0.0), V3::X),
-        (V3::new(h, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -h, 0.0), V3::Y),
-        (V3::new(0.0, h, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -h), V3::Z),
-        (V3::new(0.0, 0.0, h), -V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: n,
-            },
-            material: rigid,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
+    add_box_walls(&mut w, h, rigid, true);
     let ids = fill_random(
         &mut w,
         Region::Box {

@@ -6,6 +6,8 @@
 //! all-pairs check of the positions and radii it reports; Σ m v of an isolated scene is
 //! conserved (to round-off, here exactly); the kinetic energy of a damped, frictional gas with
 //! fixed walls never exceeds its initial value.
+mod common;
+use common::add_box_walls;
 use tsubu_core::insert::{fill_random, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::*;
 
@@ -102,24 +104,7 @@ fn brute_walls(w: &World) -> u64 {
 
 fn add_box(w: &mut World, h: f64) {
     let rigid = w.add_material(Material::rigid()).unwrap();
-    for (p, n) in [
-        (V3::new(-h, 0.0, 0.0), V3::X),
-        (V3::new(h, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -h, 0.0), V3::Y),
-        (V3::new(0.0, h, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -h), V3::Z),
-        (V3::new(0.0, 0.0, h), -V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: n,
-            },
-            material: rigid,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
+    add_box_walls(w, h, rigid, true);
 }
 
 #[test]

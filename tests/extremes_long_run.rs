@@ -5,6 +5,8 @@
 //!
 //! dt is a tenth of the largest step the time-step check accepts (as in tests/energy.rs, whose
 //! measurements give a per-collision error of 6e-5 at the largest step and 2e-7 at a tenth).
+mod common;
+use common::add_box_walls;
 use tsubu_core::*;
 
 const R: f64 = 1e-3;
@@ -33,24 +35,7 @@ fn build(dt: f64, gravity: V3) -> World {
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(1e7, 0.3, 2500.0)).unwrap();
     let rigid = w.add_material(Material::rigid()).unwrap();
-    for (p, n) in [
-        (V3::new(-H, 0.0, 0.0), V3::X),
-        (V3::new(H, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -H, 0.0), V3::Y),
-        (V3::new(0.0, H, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -H), V3::Z),
-        (V3::new(0.0, 0.0, H), -V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: n,
-            },
-            material: rigid,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
+    add_box_walls(&mut w, H, rigid, true);
     // Six spheres on a 2 × 3 lattice with incommensurate velocities (~1 m/s).
     let mut k = 0.0f64;
     for ix in [-1.0, 1.0] {

@@ -18,6 +18,8 @@
 //! Measured (R = 1 mm, E = 1e7, 4 spheres, dt = a quarter of the largest accepted step, 18 026
 //! steps): e = 1: W = 2.15e-6 J against E(0) = 4.01e-6 J, balance within [−1.3e-4, 6.7e-5];
 //! e = 0.3: E − E(0) − W at most 1.3e-13 (round-off), down to −1.19 (dissipated).
+mod common;
+use common::add_box_walls;
 use tsubu_core::*;
 
 const R: f64 = 1e-3;
@@ -46,23 +48,7 @@ fn build(dt: f64, e: f64) -> World {
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(1e7, 0.3, 2500.0)).unwrap();
     let rigid = w.add_material(Material::rigid()).unwrap();
-    for (p, n) in [
-        (V3::new(-H, 0.0, 0.0), V3::X),
-        (V3::new(H, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -H, 0.0), V3::Y),
-        (V3::new(0.0, H, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -H), V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: n,
-            },
-            material: rigid,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
+    add_box_walls(&mut w, H, rigid, false);
     // The piston: moves down by 2 R over the run, then stops.
     w.add_wall(Wall {
         shape: WallShape::Plane {

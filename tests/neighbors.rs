@@ -35,23 +35,7 @@ fn lists_find_every_contact_in_a_polydisperse_pour() {
     cfg.default_pair = pair(0.5, 0.5);
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(1e7, 0.3, 2500.0)).unwrap();
-    for (p, n) in [
-        (V3::new(-half, 0.0, 0.0), V3::X),
-        (V3::new(half, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -half, 0.0), V3::Y),
-        (V3::new(0.0, half, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -half), V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: n,
-            },
-            material: m,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
+    add_box_walls(&mut w, half, m, false);
     // Size ratio 1:5, equal mass fractions.
     let dist = SizeDistribution {
         sizes: vec![(rmax, 0.5), (0.5e-3, 0.5)],

@@ -48,3 +48,25 @@ pub fn pair(e: f64, mu: f64) -> PairProps {
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
 }
+
+/// Plane walls on the faces of the cube `[-h, h]³` (normals pointing inwards) of material
+/// `material`: the four sides and the floor, and the lid when `lid` is true.
+pub fn add_box_walls(w: &mut World, h: f64, material: u32, lid: bool) {
+    let faces = [
+        (V3::new(-h, 0.0, 0.0), V3::X),
+        (V3::new(h, 0.0, 0.0), -V3::X),
+        (V3::new(0.0, -h, 0.0), V3::Y),
+        (V3::new(0.0, h, 0.0), -V3::Y),
+        (V3::new(0.0, 0.0, -h), V3::Z),
+        (V3::new(0.0, 0.0, h), -V3::Z),
+    ];
+    let n = if lid { 6 } else { 5 };
+    for &(point, normal) in &faces[..n] {
+        w.add_wall(Wall {
+            shape: WallShape::Plane { point, normal },
+            material,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+    }
+}
