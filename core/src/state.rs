@@ -233,12 +233,14 @@ impl World {
                     });
                 }
             }
-            if i > 0 && self.id[..i].contains(&self.id[i]) && n < 4096 {
-                return Err(corrupt("checkpoint particle ids (duplicate)"));
-            }
             if self.id[i] >= self.next_id {
                 return Err(corrupt("checkpoint particle ids (beyond next id)"));
             }
+        }
+        let mut ids = self.id.clone();
+        ids.sort_unstable();
+        if ids.windows(2).any(|w| w[0] == w[1]) {
+            return Err(corrupt("checkpoint particle ids (duplicate)"));
         }
         let stride = self.stride as usize;
         let l = &self.lists;
