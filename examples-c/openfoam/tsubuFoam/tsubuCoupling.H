@@ -337,7 +337,7 @@ public:
     }
 
     //- Legacy VTK (ASCII POLYDATA) of the particles: one vertex per particle with radius,
-    //  velocity, id; field data TIME. Written by the master only.
+    //  velocity, id; field data TimeValue (s, as foamToVTK writes). Written by the master only.
     void writeVtk(const fileName& path, double time) const
     {
         fpeGuard fpe;
@@ -356,7 +356,7 @@ public:
             FatalErrorInFunction << "cannot write " << path << exit(FatalError);
         }
         std::fprintf(f, "# vtk DataFile Version 3.0\ntsubu particles (tsubuFoam)\nASCII\n");
-        std::fprintf(f, "DATASET POLYDATA\nFIELD FieldData 1\nTIME 1 1 double\n%.17g\n", time);
+        std::fprintf(f, "DATASET POLYDATA\nFIELD FieldData 1\nTimeValue 1 1 double\n%.17g\n", time);
         std::fprintf(f, "POINTS %zu double\n", n);
         for (size_t i = 0; i < n; ++i)
         {
