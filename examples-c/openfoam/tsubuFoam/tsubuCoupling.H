@@ -28,9 +28,9 @@
 namespace Foam
 {
 
-//- OpenFOAM traps floating-point exceptions (FOAM_SIGFPE); tsubu's arithmetic may raise
-//  them on purpose (an infinite time-step bound, a division guarded by a later check), as
-//  Rust code is entitled to. Every call into tsubu runs with the traps off and the flags
+//- OpenFOAM traps floating-point exceptions (FOAM_SIGFPE); the first tsubu_world_step under
+//  those traps died with SIGFPE (Rust code may compute an infinity or NaN and handle it; the
+//  operation was not traced). Every call into tsubu runs with the traps off and the flags
 //  cleared afterwards.
 class fpeGuard
 {
