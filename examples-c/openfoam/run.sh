@@ -8,7 +8,7 @@
 #   TSUBU_FFI_LIB        a built libtsubu_ffi.a to link (default: cargo build -p tsubu-ffi --release)
 #   TSUBU_OPENFOAM_OUT   where the solver binary and the case runs go (default: target/openfoam)
 #   TSUBU_OPENFOAM_SRC_DIR  install.sh's directory (default: $HOME/.cache/tsubu-openfoam)
-#   TSUBU_OPENFOAM_NP    run the fluidbed case also with mpirun -np N -parallel (default: off)
+#   TSUBU_OPENFOAM_NP    ranks of the parallel settling run (default 2; 0 or 1: none)
 #
 # Prints each case's measured values with PASS/FAIL and the time of every stage; exit status
 # non-zero when a stage or a check fails.
@@ -88,23 +88,32 @@ for c in "${CASES[@]}"; do
   run_case "$c"
 done
 
-# 5. Optional: the fluidised bed on N MPI ranks (replicated DEM), compared with the serial run.
-if [ -n "${TSUBU_OPENFOAM_NP:-}" ]; then
-  stage_start "fluidbed on $TSUBU_OPENFOAM_NP ranks (mpirun -parallel)"
-  dir="$OUT/cases/fluidbed_np$TSUBU_OPENFOAM_NP"
+# 5. The settling case on N MPI ranks (replicated DEM; the sphere crosses the processor
+#    boundary at z = 50 mm): the same checks, and the same settling speed as the serial run.
+NP=${TSUBU_OPENFOAM_NP:-2}
+if [ "$NP" -gt 1 ] && [ -d "$OUT/cases/settling" ]; then
+  stage_start "settling on $NP ranks (mpirun -np $NP tsubuFoam -parallel)"
+  dir="$OUT/cases/settling_np$NP"
   rm -rf "$dir"
-  cp -r "$HERE/cases/fluidbed" "$dir"
-  sed -i "s/numberOfSubdomains *[0-9]*;/numberOfSubdomains $TSUBU_OPENFOAM_NP;/" "$dir/system/decomposeParDict"
+  cp -r "$HERE/cases/settling" "$dir"
+  sed "s/numberOfSubdomains *[0-9]*;/numberOfSubdomains $NP;/; s/n (1 1 2);/n (1 1 $NP);/" \
+    "$HERE/cases/fluidbed/system/decomposeParDict" >"$dir/system/decomposeParDict"
   if (cd "$dir" && blockMesh >log.blockMesh 2>&1 && decomposePar >log.decomposePar 2>&1 \
-      && mpirun --allow-run-as-root --oversubscribe -np "$TSUBU_OPENFOAM_NP" \
+      && mpirun --allow-run-as-root --oversubscribe -np "$NP" \
            "$OUT/bin/tsubuFoam" -parallel >log.tsubuFoam 2>&1); then
-    tail -2 "$dir/postProcessing/tsubu/particles.dat"
-    say "serial run's last line:"
-    tail -1 "$OUT/cases/fluidbed/postProcessing/tsubu/particles.dat" 2>/dev/null || true
+    "$OUT/bin/check" settling "$dir" || FAILED+=("settling_np$NP")
+    ser=$(tail -1 "$OUT/cases/settling/postProcessing/tsubu/particles.dat" | awk '{print $5}')
+    par=$(tail -1 "$dir/postProcessing/tsubu/particles.dat" | awk '{print $5}')
+    if awk -v a="$ser" -v b="$par" 'BEGIN { d = (a - b) / a; exit !(d < 1e-9 && d > -1e-9) }'; then
+      echo "  PASS: final velocity on $NP ranks $par m/s = serial $ser m/s (1e-9)"
+    else
+      echo "  FAIL: final velocity on $NP ranks $par m/s, serial $ser m/s"
+      FAILED+=("settling_np$NP")
+    fi
   else
     tail -30 "$dir/log.tsubuFoam" >&2 || true
     say "parallel run failed; see $dir"
-    FAILED+=("fluidbed_np$TSUBU_OPENFOAM_NP")
+    FAILED+=("settling_np$NP")
   fi
   stage_end
 fi

@@ -2,7 +2,8 @@
 //! runs `examples-c/openfoam/run.sh` (build the solver with wmake against this crate's
 //! staticlib, run the Ergun packed bed, the settling sphere and the small fluidised bed, check
 //! their numbers: Ergun within 5 % below U_mf, plateau at the bed weight within 5 %, terminal
-//! velocity within 2 %, fluid and particle VTK at the same times).
+//! velocity within 2 %, fluid and particle VTK at the same times; the settling case again under
+//! `mpirun -np 2 -parallel`, same speed as serial to 1e-9).
 //!
 //! Needs OpenFOAM v1912 as `examples-c/openfoam/install.sh` sets it up (Debian's `openfoam`
 //! package plus the headers and wmake of its source package). Without it the test prints why
@@ -120,6 +121,11 @@ fn tsubufoam_cases_match_their_references() {
             "no `{case}: PASS` in the output"
         );
     }
+    // The settling case again on 2 MPI ranks (mpirun from install.sh's openmpi-bin).
+    assert!(
+        stdout.contains("PASS: final velocity on 2 ranks"),
+        "no parallel settling run"
+    );
     assert!(!stdout.contains("FAIL"), "a check failed");
     assert!(stdout.contains("all cases PASS"));
 }
