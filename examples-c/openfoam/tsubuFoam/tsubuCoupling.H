@@ -28,9 +28,10 @@
 namespace Foam
 {
 
-//- OpenFOAM traps floating-point exceptions (FOAM_SIGFPE); the first tsubu_world_step under
-//  those traps died with SIGFPE (Rust code may compute an infinity or NaN and handle it; the
-//  operation was not traced). Every call into tsubu runs with the traps off and the flags
+//- OpenFOAM traps floating-point exceptions (FOAM_SIGFPE). tsubu's branch-free contact lanes
+//  compute values they then discard (core/src/contact.rs lanes::reproject: 0/0 for a zero
+//  tangential history, replaced by a select), which raises FE_INVALID: under the traps the
+//  first contact dies with SIGFPE. Every call into tsubu runs with the traps off and the flags
 //  cleared afterwards.
 class fpeGuard
 {
