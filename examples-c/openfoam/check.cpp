@@ -280,7 +280,7 @@ int fluidbedCase(const std::string& dir) {
     }
     check(same, "fluid and particle series have the same time indices and times (>= 10)");
     // Every particle file: its TimeValue, all particles inside the mesh box, count conserved.
-    bool inside = true, times = true, count = true;
+    bool inside = true, times = true, count = true, fields = true;
     size_t n0 = 0;
     double zTop0 = 0, zTopEnd = 0;
     for (size_t k = 0; k < ep.size(); k++) {
@@ -296,11 +296,19 @@ int fluidbedCase(const std::string& dir) {
         }
         if (k == 0) zTop0 = top;
         zTopEnd = top;
-        // The fluid file of the same time exists.
+        // The fluid file of the same time exists and its internal mesh has eps, p, U, Ksl.
         const std::string fi = ef.size() > k ? ef[k].first : std::string();
         std::ifstream probe(dir + "/VTK/" + fi);
         inside = inside && bool(probe);
+        const std::string vtu = dir + "/VTK/" + fi.substr(0, fi.find('.')) + "/internal.vtu";
+        const std::string xml = slurp(vtu);
+        for (const char* field : {"'eps'", "'p'", "'U'", "'Ksl'", "'fExp'"}) {
+            // The initial time (0/) holds only the fields read: U, p, eps.
+            if (k == 0 && (field[1] == 'K' || field[1] == 'f')) continue;
+            fields = fields && xml.find(std::string("Name=") + field) != std::string::npos;
+        }
     }
+    check(fields, "every fluid VTK (internal.vtu) has eps, p, U (and Ksl, fExp after t = 0)");
     check(times, "each particle file's TimeValue is its series time");
     check(inside && n0 == 720, "720 particles, all inside the 20 x 4 x 80 mm mesh; fluid files present");
     check(count, "particle count conserved");
