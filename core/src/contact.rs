@@ -515,9 +515,11 @@ pub(crate) mod lanes {
             let py = hy - ny * hn;
             let pz = hz - nz * hn;
             let p2 = px * px + py * py + pz * pz;
-            let s = vsqrt(m2 / p2);
             let keep = m2 == 0.0;
             let pos = p2 > 0.0;
+            // The divisor is replaced where the quotient is discarded, so that no lane raises
+            // an invalid-operation or division-by-zero flag (hosts may trap them).
+            let s = vsqrt(m2 / sel(pos, p2, 1.0));
             h[0][l] = sel(keep, hx, sel(pos, px * s, 0.0));
             h[1][l] = sel(keep, hy, sel(pos, py * s, 0.0));
             h[2][l] = sel(keep, hz, sel(pos, pz * s, 0.0));
@@ -702,8 +704,12 @@ pub(crate) mod lanes {
             let sum = ri + rj;
             let d2 = dx * dx + dy * dy + dz * dz;
             let dist = vsqrt(d2);
-            let inv = 1.0 / dist;
             let pos = dist > 0.0;
+            // Divisors and square-root arguments are replaced (by 1 or 0) in the lanes whose
+            // result is discarded by a select, here and below: no lane may raise an invalid or
+            // division-by-zero flag, since hosts such as OpenFOAM trap them (SIGFPE). The kept
+            // lanes compute exactly what they did before.
+            let inv = 1.0 / sel(pos, dist, 1.0);
             let nx = sel(pos, dx * inv, 0.0);
             let ny = sel(pos, dy * inv, 0.0);
             let nz = sel(pos, dz * inv, 1.0);
@@ -743,7 +749,8 @@ pub(crate) mod lanes {
         match model.normal {
             NormalModel::Hertz => {
                 for l in 0..BATCH {
-                    let sq = vsqrt(b.r_star[l] * b.delta[l]);
+                    // δ <= 0 only by rounding (such lanes are zeroed when stored).
+                    let sq = vsqrt(math::max(0.0, b.r_star[l] * b.delta[l]));
                     let es = b.e_star[l];
                     b.kn[l] = (4.0 / 3.0) * es * sq;
                     let sn = 2.0 * es * sq;
@@ -780,7 +787,7 @@ pub(crate) mod lanes {
         if model.cohesion == Cohesion::Sjkr {
             for l in 0..BATCH {
                 let (ri, rj, dist) = (b.ri[l], b.rj[l], b.dist[l]);
-                let x = (b.d2[l] + ri * ri - rj * rj) / (2.0 * dist);
+                let x = (b.d2[l] + ri * ri - rj * rj) / (2.0 * sel(dist > 0.0, dist, 1.0));
                 let area = sel(dist > 0.0, math::PI * math::max(0.0, ri * ri - x * x), 0.0);
                 let ca = b.coh[l] * area;
                 b.f[0][l] += b.n[0][l] * ca;
@@ -807,8 +814,8 @@ pub(crate) mod lanes {
                 let fz = xz * kt + vtz * gt;
                 let ft2 = fx * fx + fy * fy + fz * fz;
                 let slide = ft2 > cap * cap && ft2 > 0.0;
-                let s = cap / vsqrt(ft2);
-                let ikt = 1.0 / kt;
+                let s = cap / vsqrt(sel(slide, ft2, 1.0));
+                let ikt = 1.0 / sel(kt > 0.0, kt, 1.0);
                 let (sx, sy, sz) = (fx * s, fy * s, fz * s);
                 let fx = sel(slide, sx, fx);
                 let fy = sel(slide, sy, fy);
@@ -835,8 +842,8 @@ pub(crate) mod lanes {
                     let wn = wrx * nx + wry * ny + wrz * nz;
                     let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
                     let w2 = tx * tx + ty * ty + tz * tz;
-                    let coef = -b.rf[l] * b.r_star[l] * b.fn_mag[l].abs() / vsqrt(w2);
                     let on = w2 > 0.0;
+                    let coef = -b.rf[l] * b.r_star[l] * b.fn_mag[l].abs() / vsqrt(sel(on, w2, 1.0));
                     b.roll[0][l] = sel(on, tx * coef, 0.0);
                     b.roll[1][l] = sel(on, ty * coef, 0.0);
                     b.roll[2][l] = sel(on, tz * coef, 0.0);
@@ -861,7 +868,7 @@ pub(crate) mod lanes {
                     let m2 = mx * mx + my * my + mz * mz;
                     let over = m2 > mmax * mmax;
                     let sc = over && m2 > 0.0;
-                    let s = mmax / vsqrt(m2);
+                    let s = mmax / vsqrt(sel(sc, m2, 1.0));
                     let (ri, rj, mi, mj) = (b.ri[l], b.rj[l], b.mi[l], b.mj[l]);
                     let ia = 1.4 * mi * ri * ri;
                     let ib = 1.4 * mj * rj * rj;

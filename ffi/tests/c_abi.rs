@@ -424,3 +424,140 @@ fn pkg_config_file_is_filled_for_a_prefix() {
         assert!(s.contains("-ltsubu_ffi") && s.contains("-lm"), "{s}");
     }
 }
+
+#[test]
+fn examples_run_with_floating_point_traps_on() {
+    // Hosts such as OpenFOAM trap FE_INVALID, FE_DIVBYZERO and FE_OVERFLOW (SIGFPE): tsubu
+    // must not raise them, not even in lanes whose results are discarded. Each example runs
+    // under the traps and must print exactly what it prints without them.
+    for name in ["pour", "external_forces", "fluid_exchange", "errors"] {
+        // Its own copy of the plain build (the other tests run examples/NAME concurrently).
+        let src = root().join("examples-c").join(format!("{name}.c"));
+        let plain_exe = out_dir().join("examples").join(format!("{name}_fp_plain"));
+        compile(&tool("CC", "gcc"), "-std=c11", &src, &plain_exe);
+        let plain = Command::new(&plain_exe)
+            .current_dir(root().join("examples-c"))
+            .output()
+            .expect("run example");
+        assert!(plain.status.success(), "{name} failed\n{}", show(&plain));
+        let exe = out_dir().join("examples").join(format!("{name}_fp_traps"));
+        let o = Command::new(tool("CC", "gcc"))
+            .current_dir(root())
+            .args([
+                "-std=c11",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-I.",
+                "-Iinclude",
+            ])
+            .arg(format!("-DEXAMPLE=\"examples-c/{name}.c\""))
+            .arg("ffi/tests/c/fp_traps.c")
+            .arg(staticlib())
+            .args(["-lpthread", "-ldl", "-lm", "-o"])
+            .arg(&exe)
+            .output()
+            .expect("run the C compiler");
+        assert!(o.status.success(), "fp_traps.c with {name}\n{}", show(&o));
+        let t = Command::new(&exe)
+            .current_dir(root().join("examples-c"))
+            .output()
+            .expect("run example");
+        assert!(
+            t.status.success(),
+            "{name} under floating-point traps failed (SIGFPE is signal 8)\n{}",
+            show(&t)
+        );
+        assert_eq!(t.stdout, plain.stdout, "{name}: output differs under traps");
+        say(&format!(
+            "{name}: same output with FE_INVALID/DIVBYZERO/OVERFLOW trapped"
+        ));
+    }
+}
+
+#[test]
+fn scenes_with_every_contact_model_run_with_floating_point_traps_on() {
+    // The scenes of scenes/ (mesh walls, cylinders, moving walls) and small_box.toml with each
+    // contact slot switched, stepped through the C ABI with FE_INVALID/DIVBYZERO/OVERFLOW
+    // trapped: same state hash as without the traps.
+    let exe = out_dir().join("examples").join("scene_traps");
+    compile(
+        &tool("CC", "gcc"),
+        "-std=c11",
+        &root().join("ffi/tests/c/scene_traps.c"),
+        &exe,
+    );
+    let dir = out_dir().join("trap-scenes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = std::fs::read_to_string(root().join("scenes/small_box.toml")).unwrap();
+    let contact = "normal = \"hertz\"\ndamping = \"unclipped\"\ntangential = \"history\"\n\
+                   rolling = \"none\"\ncohesion = \"none\"\n";
+    assert!(
+        base.contains(contact),
+        "small_box.toml's [contact] table changed"
+    );
+    let pair = "[pair_default]\nrestitution = 0.9\nfriction = 0.5\n";
+    assert!(
+        base.contains(pair),
+        "small_box.toml's [pair_default] table changed"
+    );
+    let variants: [(&str, &str, &str); 6] = [
+        ("hooke_clipped", "normal = \"hooke\"\nhooke_velocity = 1.0\ndamping = \"clipped\"\ntangential = \"history\"\n\
+          rolling = \"none\"\ncohesion = \"none\"\n", ""),
+        ("frictionless", "normal = \"hertz\"\ndamping = \"unclipped\"\ntangential = \"none\"\n\
+          rolling = \"none\"\ncohesion = \"none\"\n", ""),
+        ("constant_torque", "normal = \"hertz\"\ndamping = \"unclipped\"\ntangential = \"history\"\n\
+          rolling = \"constant_torque\"\ncohesion = \"none\"\n", "rolling_friction = 0.1\n"),
+        ("elastic_plastic", "normal = \"hertz\"\ndamping = \"unclipped\"\ntangential = \"history\"\n\
+          rolling = \"elastic_plastic\"\ncohesion = \"none\"\n", "rolling_friction = 0.1\n"),
+        ("sjkr", "normal = \"hertz\"\ndamping = \"unclipped\"\ntangential = \"history\"\n\
+          rolling = \"none\"\ncohesion = \"sjkr\"\n", "cohesion = 3e4\n"),
+        ("zero_friction", contact, ""),
+    ];
+    let mut scenes: Vec<(PathBuf, u64)> = Vec::new();
+    for (name, c, extra) in variants {
+        let mut text = base
+            .replace(contact, c)
+            .replace(pair, &format!("{pair}{extra}"));
+        if name == "zero_friction" {
+            text = text.replace("friction = 0.5\n", "friction = 0.0\n");
+        }
+        let p = dir.join(format!("small_box_{name}.toml"));
+        std::fs::write(&p, text).unwrap();
+        scenes.push((p, 400));
+    }
+    for (s, n) in [("small_box", 400), ("default", 3000), ("hopper", 3000)] {
+        scenes.push((root().join("scenes").join(format!("{s}.toml")), n));
+    }
+    for (scene, n) in &scenes {
+        let run = |mode: &str| {
+            let o = Command::new(&exe)
+                .current_dir(root().join("scenes"))
+                .arg(scene)
+                .arg(n.to_string())
+                .arg(mode)
+                .output()
+                .expect("run scene_traps");
+            assert!(
+                o.status.success(),
+                "{} ({mode}) failed (SIGFPE is signal 8)\n{}",
+                scene.display(),
+                show(&o)
+            );
+            String::from_utf8(o.stdout).unwrap()
+        };
+        let plain = run("plain");
+        assert!(plain.starts_with("steps "), "{plain}");
+        assert_eq!(
+            run("trap"),
+            plain,
+            "{}: hash differs under traps",
+            scene.display()
+        );
+        say(&format!(
+            "{}: {} under traps",
+            scene.display(),
+            plain.trim()
+        ));
+    }
+}

@@ -19,7 +19,6 @@
 #include "OFstream.H"
 #include "tsubu.h"
 
-#include <cfenv>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -28,25 +27,9 @@
 namespace Foam
 {
 
-//- OpenFOAM traps floating-point exceptions (FOAM_SIGFPE). tsubu's branch-free contact lanes
-//  compute values they then discard (core/src/contact.rs lanes::reproject: 0/0 for a zero
-//  tangential history, replaced by a select), which raises FE_INVALID: under the traps the
-//  first contact dies with SIGFPE. Every call into tsubu runs with the traps off and the flags
-//  cleared afterwards.
-class fpeGuard
-{
-    int saved_;
-public:
-    fpeGuard() : saved_(fedisableexcept(FE_ALL_EXCEPT)) {}
-    ~fpeGuard()
-    {
-        feclearexcept(FE_ALL_EXCEPT);
-        if (saved_ > 0) feenableexcept(saved_);
-    }
-    fpeGuard(const fpeGuard&) = delete;
-    void operator=(const fpeGuard&) = delete;
-};
-
+//- tsubu runs under OpenFOAM's floating-point traps (FOAM_SIGFPE): it raises no invalid,
+//  division-by-zero or overflow flag (tested by ffi/tests/c_abi.rs under the same traps), so
+//  the calls below need no guard.
 inline void tsubuCheck(tsubu_result r, const char* what)
 {
     if (r != TSUBU_RESULT_OK)
@@ -114,7 +97,6 @@ public:
         rho_(rho),
         nClamped_(0)
     {
-        fpeGuard fpe;
         fileName scene(dict.get<fileName>("scene"));
         if (!scene.isAbsolute())
         {
@@ -158,7 +140,6 @@ public:
 
     ~tsubuCoupling()
     {
-        fpeGuard fpe;
         tsubu_exchange_free(exchange_);
         tsubu_world_free(world_);
     }
@@ -172,7 +153,6 @@ public:
 
     size_t nParticles() const
     {
-        fpeGuard fpe;
         size_t n = 0;
         tsubuCheck(tsubu_world_particle_count(world_, &n), "tsubu_world_particle_count");
         return n;
@@ -181,7 +161,6 @@ public:
     //- DEM steps without fluid forces (external loads zero): settling before the coupling.
     void stepDry(uint64_t steps)
     {
-        fpeGuard fpe;
         const size_t n = nParticles();
         std::vector<tsubu_vec3> f(n, tsubu_vec3{0, 0, 0});
         tsubuCheck
@@ -194,7 +173,6 @@ public:
 
     void step(uint64_t steps)
     {
-        fpeGuard fpe;
         tsubuCheck(tsubu_world_step(world_, steps), "tsubu_world_step");
     }
 
@@ -202,7 +180,6 @@ public:
     //  belongs to the lowest), then the void fraction of this rank's cells.
     void locate(volScalarField& eps)
     {
-        fpeGuard fpe;
         tsubu_vec3_view x;
         tsubuCheck(tsubu_world_positions(world_, &x), "tsubu_world_positions");
         const size_t n = x.len;
@@ -254,7 +231,6 @@ public:
         volVectorField& fExp
     )
     {
-        fpeGuard fpe;
         const size_t n = cell_.size();
         List<vector> u(n, Zero), g(n, Zero);
         scalarList e(n, 0.0);
@@ -320,7 +296,6 @@ public:
     //- Mean particle velocity and the lowest/highest particle centre.
     void stats(vector& vMean, vector& xMin, vector& xMax) const
     {
-        fpeGuard fpe;
         tsubu_vec3_view x, v;
         tsubuCheck(tsubu_world_positions(world_, &x), "tsubu_world_positions");
         tsubuCheck(tsubu_world_velocities(world_, &v), "tsubu_world_velocities");
@@ -341,7 +316,6 @@ public:
     //  velocity, id; field data TimeValue (s, as foamToVTK writes). Written by the master only.
     void writeVtk(const fileName& path, double time) const
     {
-        fpeGuard fpe;
         if (!Pstream::master()) return;
         tsubu_vec3_view x, v;
         tsubu_f64_view r;
