@@ -671,7 +671,7 @@ fn cylinder_wall_inside_and_outside() {
         }
     }
     let _ = Warm {
-        x0: V3::ZERO,
+        x0_a: V3::ZERO,
         lambda: 1.0,
     };
 }
@@ -739,4 +739,213 @@ fn non_finite_poses_give_no_contact_and_no_panic() {
     // Coincident centres: undefined midway point, reported.
     let o = sq_pair(&s, &ok, &s, &ok, None, &p);
     assert_eq!(o.status, SqStatus::NotConverged);
+}
+
+#[path = "common/sq_reference.rs"]
+mod sq_reference;
+
+/// Random pair `k` of `(a, b)`: random orientations, B along a random direction at 0.8–1.0 of
+/// the distance where the projections on it touch (about two thirds in contact).
+fn random_pair(a: &Superquadric, b: &Superquadric, rng: &mut Rng) -> (Pose, Pose) {
+    let qa = random_quat(rng);
+    let qb = random_quat(rng);
+    let u = V3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+    )
+    .normalized()
+    .unwrap();
+    let ha = a.support(qa.rotate_inv(u)).dot(qa.rotate_inv(u));
+    let hb = b.support(qb.rotate_inv(-u)).dot(qb.rotate_inv(-u));
+    let xa = V3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+    );
+    (
+        pose(xa, qa),
+        pose(xa + u * ((ha + hb) * rng.range(0.8, 1.0)), qb),
+    )
+}
+
+#[test]
+fn fast_solver_agrees_with_the_old_solver_on_random_pairs() {
+    // The solver before the speed work (world frame, full Hessians at every trial point, 1-D
+    // solves from t = 0, `pow` for non-integer exponents; tests/common/sq_reference.rs) and the
+    // present one converge to the same contact: same status, and overlap, contact point,
+    // normal and curvature radii to the solver tolerance's scale; warm starts (body-frame
+    // point) agree with cold ones.
+    let p = SqParams::default();
+    let shapes = [
+        Superquadric::sphere(1.0).unwrap(),
+        Superquadric::new(1.0, 0.7, 0.5, 2.0, 2.0).unwrap(),
+        Superquadric::new(1.0, 0.8, 0.8, 4.0, 4.0).unwrap(),
+        Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap(),
+        Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+        Superquadric::new(0.9, 0.5, 0.7, 3.0, 5.0).unwrap(),
+        Superquadric::new(0.8, 0.6, 0.9, 2.5, 3.7).unwrap(),
+        Superquadric::new(1.0, 0.9, 0.8, 6.0, 3.0).unwrap(),
+    ];
+    let mut rng = Rng::new(2017);
+    let (mut contacts, mut compared) = (0u32, 0u32);
+    let (mut e_ov, mut e_pt, mut e_n, mut e_r): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    let (mut it_new, mut it_old, mut it_warm) = (0u64, 0u64, 0u64);
+    for (ia, a) in shapes.iter().enumerate() {
+        for b in &shapes[ia..] {
+            for _ in 0..60 {
+                let (pa, pb) = random_pair(a, b, &mut rng);
+                let new = sq_pair(a, &pa, b, &pb, None, &p);
+                let old = sq_reference::old_sq_pair(a, &pa, b, &pb, None, &p);
+                assert_ne!(new.status, SqStatus::NotConverged, "{new:?}");
+                assert_ne!(old.status, SqStatus::NotConverged, "{old:?}");
+                compared += 1;
+                if (new.level - 1.0).abs() < 1e-9 {
+                    continue; // touching to the last digits: either answer is right
+                }
+                assert_eq!(new.status, old.status, "{new:?} vs {old:?}");
+                assert!(
+                    new.level == old.level || (new.level - old.level).abs() <= 1e-11 * old.level,
+                    "level {} vs {}",
+                    new.level,
+                    old.level
+                );
+                let (Some(x), Some(y)) = (new.contact, old.contact) else {
+                    continue;
+                };
+                contacts += 1;
+                it_new += new.iterations as u64;
+                it_old += old.iterations as u64;
+                let l = a.bounding_radius().max(b.bounding_radius());
+                e_ov = e_ov.max((x.overlap - y.overlap).abs() / l);
+                e_pt = e_pt.max((x.point - y.point).norm() / l);
+                e_pt = e_pt.max((x.point_a - y.point_a).norm() / l);
+                e_pt = e_pt.max((x.point_b - y.point_b).norm() / l);
+                e_n = e_n.max((x.normal - y.normal).norm());
+                e_r = e_r
+                    .max((x.radius_a - y.radius_a).abs() / y.radius_a)
+                    .max((x.radius_b - y.radius_b).abs() / y.radius_b)
+                    .max((x.radius_eff - y.radius_eff).abs() / y.radius_eff);
+                // Warm start from the previous step (B moved by 1e-3 of the size, turned by
+                // 1 mrad) reproduces the cold solution.
+                let prev = pose(
+                    pb.position - V3::new(1e-3, -0.6e-3, 0.4e-3),
+                    pb.orientation * Quat::from_axis_angle(V3::new(0.2, -1.0, 0.5), -1e-3),
+                );
+                let w = sq_pair(a, &pa, b, &prev, None, &p);
+                if w.status == SqStatus::Contact {
+                    let warm = sq_pair(a, &pa, b, &pb, Some(w.warm), &p);
+                    let z = warm.contact.expect("warm start lost the contact");
+                    e_ov = e_ov.max((z.overlap - x.overlap).abs() / l);
+                    e_pt = e_pt.max((z.point - x.point).norm() / l);
+                    e_n = e_n.max((z.normal - x.normal).norm());
+                    it_warm += warm.iterations as u64;
+                }
+            }
+        }
+    }
+    println!(
+        "{compared} pairs, {contacts} contacts; worst difference overlap {e_ov:.1e}, points \
+         {e_pt:.1e} (of the size), normal {e_n:.1e}, radii {e_r:.1e} (relative); iterations \
+         new {it_new}, old {it_old}, warm {it_warm}"
+    );
+    assert!(contacts > 600, "too few contacts to compare: {contacts}");
+    assert!(e_ov < 1e-10 && e_pt < 1e-10, "{e_ov:e} {e_pt:e}");
+    assert!(e_n < 1e-9, "{e_n:e}");
+    assert!(e_r < 1e-8, "{e_r:e}");
+}
+
+#[test]
+fn pair_order_does_not_matter_for_the_fast_solver() {
+    // i–j equals j–i (contact point, overlap, radii; normal reversed) on random pairs of all
+    // exponent kinds, cold and warm.
+    let p = SqParams::default();
+    let shapes = [
+        Superquadric::new(1.0, 0.7, 0.5, 2.0, 2.0).unwrap(),
+        Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap(),
+        Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+        Superquadric::new(0.8, 0.6, 0.9, 2.5, 3.7).unwrap(),
+    ];
+    let mut rng = Rng::new(99);
+    let mut n = 0;
+    for a in &shapes {
+        for b in &shapes {
+            for _ in 0..50 {
+                let (pa, pb) = random_pair(a, b, &mut rng);
+                let ab = sq_pair(a, &pa, b, &pb, None, &p);
+                let ba = sq_pair(b, &pb, a, &pa, None, &p);
+                if (ab.level - 1.0).abs() < 1e-9 {
+                    continue;
+                }
+                assert_eq!(ab.status, ba.status);
+                let (Some(x), Some(y)) = (ab.contact, ba.contact) else {
+                    continue;
+                };
+                n += 1;
+                let l = a.bounding_radius().max(b.bounding_radius());
+                assert!((x.overlap - y.overlap).abs() < 1e-10 * l);
+                assert!((x.point - y.point).norm() < 1e-10 * l);
+                assert!((x.point_a - y.point_b).norm() < 1e-10 * l);
+                assert!((x.normal + y.normal).norm() < 1e-9);
+                assert!((x.radius_eff - y.radius_eff).abs() < 1e-8 * x.radius_eff);
+                let wab = sq_pair(a, &pa, b, &pb, Some(ab.warm), &p);
+                let wba = sq_pair(b, &pb, a, &pa, Some(ba.warm), &p);
+                let (x, y) = (wab.contact.unwrap(), wba.contact.unwrap());
+                assert!((x.overlap - y.overlap).abs() < 1e-10 * l);
+                // At its own solution the warm start needs no Newton iteration.
+                assert!(wab.iterations < ab.iterations, "{wab:?} {ab:?}");
+            }
+        }
+    }
+    assert!(n > 300, "{n}");
+}
+
+#[test]
+fn skipping_the_curvature_radius_changes_nothing_else() {
+    // `CurvatureRadius::Skip` (Hooke): NaN radii, the same overlap, points and normal to the
+    // solver tolerance's scale, and never more iterations (the 1-D solves may stop one
+    // evaluation earlier).
+    let p = SqParams::default();
+    let ps = SqParams {
+        curvature: CurvatureRadius::Skip,
+        ..p
+    };
+    let shapes = [
+        Superquadric::new(1.0, 0.7, 0.5, 2.0, 2.0).unwrap(),
+        Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap(),
+        Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+    ];
+    let mut rng = Rng::new(7);
+    let (mut n, mut it_full, mut it_skip) = (0, 0u64, 0u64);
+    for a in &shapes {
+        for _ in 0..100 {
+            let (pa, pb) = random_pair(a, a, &mut rng);
+            let full = sq_pair(a, &pa, a, &pb, None, &p);
+            let skip = sq_pair(a, &pa, a, &pb, None, &ps);
+            assert_eq!(full.status, skip.status);
+            let (Some(x), Some(y)) = (full.contact, skip.contact) else {
+                continue;
+            };
+            n += 1;
+            let l = a.bounding_radius();
+            assert!((x.overlap - y.overlap).abs() < 1e-10 * l);
+            assert!((x.point - y.point).norm() < 1e-10 * l);
+            assert!((x.normal - y.normal).norm() < 1e-9);
+            assert!(y.radius_a.is_nan() && y.radius_b.is_nan() && y.radius_eff.is_nan());
+            assert!(skip.iterations <= full.iterations);
+            it_full += full.iterations as u64;
+            it_skip += skip.iterations as u64;
+        }
+    }
+    println!("{n} contacts: iterations {it_full} with radii, {it_skip} without");
+    assert!(n > 100 && it_skip < it_full);
+    let s = &shapes[0];
+    let c = sq_plane(
+        s,
+        &pose(V3::new(0.0, 0.0, 0.4), Quat::IDENTITY),
+        V3::ZERO,
+        V3::Z,
+        &ps,
+    );
+    assert!(c.unwrap().radius.is_nan());
 }

@@ -167,16 +167,243 @@ pub struct Superquadric {
     ie: IntExps,
 }
 
-/// Integer fast paths of the exponents used per evaluation (precomputed).
+/// Fast paths of the exponents used per evaluation (precomputed).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct IntExps {
+    /// n1, n2 and k = n1/n2 when integer (≤ 64).
     n1: Option<u32>,
     n2: Option<u32>,
-    n1m1: Option<u32>,
-    n2m1: Option<u32>,
     k: Option<u32>,
-    km1: Option<u32>,
+    /// n1 − 2, n2 − 2, k − 2 when integer (≥ 0).
+    n1m2: Option<u32>,
+    n2m2: Option<u32>,
+    km2: Option<u32>,
+    /// k = 1 (n1 = n2).
+    k_one: bool,
+    /// `Q^(1/n1)` as (cube root first?, number of square roots); `u8::MAX`: `exp(ln Q/n1)`.
+    root: (bool, u8),
+}
+
+impl IntExps {
+    fn new(n1: f64, n2: f64) -> IntExps {
+        let k = n1 / n2;
+        let ik = int_exp(k);
+        let root = match int_exp(n1) {
+            Some(m) if m.is_power_of_two() => (false, m.trailing_zeros() as u8),
+            Some(m) if m % 3 == 0 && (m / 3).is_power_of_two() => {
+                (true, (m / 3).trailing_zeros() as u8)
+            }
+            _ => (false, u8::MAX),
+        };
+        IntExps {
+            n1: int_exp(n1),
+            n2: int_exp(n2),
+            k: ik,
+            n1m2: int_exp(n1 - 2.0),
+            n2m2: int_exp(n2 - 2.0),
+            km2: if k >= 2.0 { int_exp(k - 2.0) } else { None },
+            k_one: k == 1.0,
+            root,
+        }
+    }
+}
+
+/// `x^k` by multiplication (small `k` unrolled).
+#[inline(always)]
+fn ipow(x: f64, k: u32) -> f64 {
+    match k {
+        0 => 1.0,
+        1 => x,
+        2 => x * x,
+        3 => x * x * x,
+        4 => {
+            let y = x * x;
+            y * y
+        }
+        5 => {
+            let y = x * x;
+            y * y * x
+        }
+        6 => {
+            let y = x * x * x;
+            y * y
+        }
+        _ => powr(x, k as f64, Some(k)),
+    }
+}
+
+/// `v^e` for `v ∈ [0, ∞)`, `e ≥ 2`: by multiplication for an integer `e`, else `exp(e ln v)`.
+#[inline(always)]
+fn pow_full(v: f64, e: f64, int_e: Option<u32>) -> f64 {
+    match int_e {
+        Some(m) => ipow(v, m),
+        None if v > 0.0 => math::exp(e * math::ln(v)),
+        None => 0.0,
+    }
+}
+
+/// `v^(n−2)` for `v ∈ [0, 1]`, `n ≥ 2` (`im2` = n − 2 when integer): `0^0 = 1`.
+#[inline(always)]
+fn pow_m2(v: f64, n: f64, im2: Option<u32>) -> f64 {
+    match im2 {
+        Some(m) => ipow(v, m),
+        None if v > 0.0 => math::exp((n - 2.0) * math::ln(v)),
+        None => 0.0,
+    }
+}
+
+/// A symmetric 3×3 matrix `[xx, yy, zz, xy, xz, yz]`.
+#[derive(Clone, Copy, Debug)]
+struct Sym3([f64; 6]);
+
+impl Sym3 {
+    fn to_mat3(self) -> Mat3 {
+        let [xx, yy, zz, xy, xz, yz] = self.0;
+        Mat3 {
+            m: [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]],
+        }
+    }
+    /// `self + l · o`
+    #[inline]
+    fn add_scaled(self, l: f64, o: Sym3) -> Sym3 {
+        let mut r = self.0;
+        for i in 0..6 {
+            r[i] += l * o.0[i];
+        }
+        Sym3(r)
+    }
+}
+
+/// One gauge evaluation at a body-frame point: Φ, ∇Φ and the Hessian in factored form
+/// `H = α·D + β·∇Φ ∇Φᵀ`, `D` block diagonal (`hxx, hxy; hxy, hyy` and `hzz`: the Hessian of
+/// `Q/n1` in the scaled coordinates), `α = Q^(1/n1)/(Q u)`, `β = (1 − n1)/Φ`. The rank-one
+/// part drops out of both curvatures of the level surface (`gᵀ adj(H) g` and
+/// `gᵀHg − |g|² tr H` do not change when `t g gᵀ` is added to `H`), so they need only `D`.
+#[derive(Clone, Copy, Debug)]
+struct Ev {
+    phi: f64,
+    grad: V3,
+    alpha: f64,
+    hxx: f64,
+    hyy: f64,
+    hxy: f64,
+    hzz: f64,
+    beta: f64,
+}
+
+impl Ev {
+    fn degenerate(phi: f64) -> Ev {
+        Ev {
+            phi,
+            grad: V3::ZERO,
+            alpha: 0.0,
+            hxx: 0.0,
+            hyy: 0.0,
+            hxy: 0.0,
+            hzz: 0.0,
+            beta: 0.0,
+        }
+    }
+
+    /// The Hessian in the body frame.
+    #[inline]
+    fn hess_body(&self) -> Sym3 {
+        let g = self.grad;
+        let (a, b) = (self.alpha, self.beta);
+        Sym3([
+            a * self.hxx + b * g.x * g.x,
+            a * self.hyy + b * g.y * g.y,
+            a * self.hzz + b * g.z * g.z,
+            a * self.hxy + b * g.x * g.y,
+            b * g.x * g.z,
+            b * g.y * g.z,
+        ])
+    }
+
+    /// The Hessian in a frame where the body axes are the columns of `r`; `g = r ∇Φ`.
+    #[inline]
+    fn hess_rot(&self, r: &Mat3, g: V3) -> Sym3 {
+        let m = &r.m;
+        // rows of r·D (its third column is hzz·r_i2)
+        let w = [
+            self.hxx * m[0][0] + self.hxy * m[0][1],
+            self.hxx * m[1][0] + self.hxy * m[1][1],
+            self.hxx * m[2][0] + self.hxy * m[2][1],
+        ];
+        let z = [
+            self.hxy * m[0][0] + self.hyy * m[0][1],
+            self.hxy * m[1][0] + self.hyy * m[1][1],
+            self.hxy * m[2][0] + self.hyy * m[2][1],
+        ];
+        let v = [self.hzz * m[0][2], self.hzz * m[1][2], self.hzz * m[2][2]];
+        let e = |i: usize, j: usize| w[i] * m[j][0] + z[i] * m[j][1] + v[i] * m[j][2];
+        let (a, b) = (self.alpha, self.beta);
+        Sym3([
+            a * e(0, 0) + b * g.x * g.x,
+            a * e(1, 1) + b * g.y * g.y,
+            a * e(2, 2) + b * g.z * g.z,
+            a * e(0, 1) + b * g.x * g.y,
+            a * e(0, 2) + b * g.x * g.z,
+            a * e(1, 2) + b * g.y * g.z,
+        ])
+    }
+
+    /// `dᵀ H d` for a body-frame `d`.
+    #[inline]
+    fn quad_body(&self, d: V3) -> f64 {
+        let gd = self.grad.dot(d);
+        self.alpha
+            * (self.hxx * d.x * d.x
+                + self.hyy * d.y * d.y
+                + self.hzz * d.z * d.z
+                + 2.0 * self.hxy * d.x * d.y)
+            + self.beta * gd * gd
+    }
+
+    /// Radius of curvature from this evaluation (at a surface point), capped at `cap`.
+    fn curvature_radius(&self, kind: CurvatureRadius, cap: f64) -> f64 {
+        if kind == CurvatureRadius::Skip {
+            return f64::NAN;
+        }
+        let g = self.grad;
+        let g2 = g.norm2();
+        if g2.is_nan() || g2 <= 0.0 {
+            return cap;
+        }
+        let (hxx, hyy, hxy, hzz) = (self.hxx, self.hyy, self.hxy, self.hzz);
+        let r = match kind {
+            CurvatureRadius::Gaussian => {
+                // gᵀ adj(αD) g / |g|⁴
+                let gag = hzz * (hyy * g.x * g.x - 2.0 * hxy * g.x * g.y + hxx * g.y * g.y)
+                    + (hxx * hyy - hxy * hxy) * g.z * g.z;
+                let kk = self.alpha * self.alpha * gag / (g2 * g2);
+                if kk > 0.0 {
+                    1.0 / math::sqrt(kk)
+                } else {
+                    f64::INFINITY
+                }
+            }
+            CurvatureRadius::Mean => {
+                let gdg =
+                    hxx * g.x * g.x + hyy * g.y * g.y + hzz * g.z * g.z + 2.0 * hxy * g.x * g.y;
+                let tr = hxx + hyy + hzz;
+                let gn = math::sqrt(g2);
+                let hm = self.alpha * (gdg - g2 * tr) / (2.0 * g2 * gn);
+                if hm != 0.0 {
+                    1.0 / hm.abs()
+                } else {
+                    f64::INFINITY
+                }
+            }
+            CurvatureRadius::Skip => f64::NAN,
+        };
+        if r.is_finite() {
+            math::min(r, cap)
+        } else {
+            cap
+        }
+    }
 }
 
 /// Value, gradient and Hessian of the gauge Φ at a body-frame point.
@@ -217,14 +444,7 @@ impl Superquadric {
             inv: V3::new(1.0 / a, 1.0 / b, 1.0 / c),
             k: n1 / n2,
             bound: 0.0,
-            ie: IntExps {
-                n1: int_exp(n1),
-                n2: int_exp(n2),
-                n1m1: int_exp(n1 - 1.0),
-                n2m1: int_exp(n2 - 1.0),
-                k: int_exp(n1 / n2),
-                km1: int_exp(n1 / n2 - 1.0),
-            },
+            ie: IntExps::new(n1, n2),
         };
         s.bound = s.compute_bounding_radius();
         Ok(s)
@@ -296,143 +516,114 @@ impl Superquadric {
         if u <= 0.0 || !u.is_finite() {
             return if u == 0.0 { 0.0 } else { f64::NAN };
         }
-        let (xs, ys, zs) = (xi / u, eta / u, zeta / u);
-        let s = powr(xs, self.n2, self.ie.n2) + powr(ys, self.n2, self.ie.n2);
-        let q = self.pow_k(s) + powr(zs, self.n1, self.ie.n1);
-        u * self.root_n1(q)
-    }
-
-    #[inline]
-    fn pow_k(&self, s: f64) -> f64 {
-        if self.k == 1.0 {
+        let iu = 1.0 / u;
+        let (xs, ys, zs) = (xi * iu, eta * iu, zeta * iu);
+        let s = pow_full(xs, self.n2, self.ie.n2) + pow_full(ys, self.n2, self.ie.n2);
+        let sk = if self.ie.k_one {
             s
         } else {
-            powr(s, self.k, self.ie.k)
-        }
+            pow_full(s, self.k, self.ie.k)
+        };
+        u * self.root_n1(sk + pow_full(zs, self.n1, self.ie.n1))
     }
 
-    /// `q^(1/n1)`: nested square roots for n1 = 2, 4, 8, 16, 32, 64, else `math::pow`.
+    /// `q^(1/n1)` for `q ≥ 1`: nested square roots for n1 = 2, 4, 8, …, 64, a cube root and
+    /// square roots for n1 = 3·2^m, else `exp(ln q / n1)`.
     #[inline]
     fn root_n1(&self, q: f64) -> f64 {
-        match self.ie.n1 {
-            Some(n @ (2 | 4 | 8 | 16 | 32 | 64)) => {
-                let mut r = math::sqrt(q);
-                let mut m = n >> 1;
-                while m > 1 {
-                    r = math::sqrt(r);
-                    m >>= 1;
-                }
-                r
-            }
-            _ => math::pow(q, 1.0 / self.n1),
+        let (cube, mut sq) = self.ie.root;
+        let mut r = if cube { math::cbrt(q) } else { q };
+        if sq == u8::MAX {
+            return math::exp(math::ln(q) / self.n1);
         }
+        while sq > 0 {
+            r = math::sqrt(r);
+            sq -= 1;
+        }
+        r
     }
 
     /// Φ, ∇Φ and the Hessian of Φ at a body-frame point (zeros at the centre).
     pub fn gauge_eval(&self, p: V3) -> GaugeEval {
-        self.eval_impl(p, true)
+        let e = self.ev(p);
+        GaugeEval {
+            phi: e.phi,
+            grad: e.grad,
+            hess: e.hess_body().to_mat3(),
+        }
     }
 
-    /// Φ and ∇Φ only (the Hessian is left zero).
+    /// Φ and ∇Φ only.
     pub fn gauge_grad(&self, p: V3) -> (f64, V3) {
-        let e = self.eval_impl(p, false);
+        let e = self.ev(p);
         (e.phi, e.grad)
     }
 
-    #[inline]
-    fn eval_impl(&self, p: V3, want_hess: bool) -> GaugeEval {
-        let (n1, n2, k) = (self.n1, self.n2, self.k);
+    /// One evaluation: Φ, ∇Φ and the Hessian in factored form (see [`Ev`]). With
+    /// `x_s = |x|/(a u)` etc. (`u` the largest of the three, so every power is of a number in
+    /// `[0, 1]`), `s = x_s^n2 + y_s^n2`, `Q = s^k + z_s^n1` (`k = n1/n2`, `Q ∈ [1, 2^k + 1]`),
+    /// `Φ = u Q^(1/n1)`; each coordinate needs one power `v^(n−2)` (then `v^(n−1)`, `v^n` by
+    /// multiplication), `s` one (`s^(k−1)`), `Q` one root — integer exponents by
+    /// multiplication, others as `exp(e ln v)` with one `ln` per base.
+    #[inline(always)]
+    fn ev(&self, p: V3) -> Ev {
         let xi = p.x.abs() * self.inv.x;
         let eta = p.y.abs() * self.inv.y;
         let zeta = p.z.abs() * self.inv.z;
         let u = math::max(xi, math::max(eta, zeta));
         if u.is_nan() || u <= 0.0 || !u.is_finite() {
-            return GaugeEval {
-                phi: if u == 0.0 { 0.0 } else { f64::NAN },
-                grad: V3::ZERO,
-                hess: Mat3::ZERO,
-            };
+            return Ev::degenerate(if u == 0.0 { 0.0 } else { f64::NAN });
         }
-        let (xs, ys, zs) = (xi / u, eta / u, zeta / u);
-        let i2m1 = self.ie.n2m1;
-        let i1m1 = self.ie.n1m1;
-        let px1 = powr(xs, n2 - 1.0, i2m1);
-        let py1 = powr(ys, n2 - 1.0, i2m1);
-        let pz1 = powr(zs, n1 - 1.0, i1m1);
-        let s = px1 * xs + py1 * ys;
-        let sk1 = if s > 0.0 {
-            if k == 1.0 {
-                1.0
-            } else {
-                powr(s, k - 1.0, self.ie.km1)
+        let (n1, n2, k) = (self.n1, self.n2, self.k);
+        let iu = 1.0 / u;
+        let (xs, ys, zs) = (xi * iu, eta * iu, zeta * iu);
+        // v^(n−2) (the n = 2 case is 1, also at v = 0), v^(n−1), v^n
+        let x2 = pow_m2(xs, n2, self.ie.n2m2);
+        let y2 = pow_m2(ys, n2, self.ie.n2m2);
+        let z2 = pow_m2(zs, n1, self.ie.n1m2);
+        let (x1, y1, z1) = (x2 * xs, y2 * ys, z2 * zs);
+        let s = x1 * xs + y1 * ys;
+        // s^(k−1) and s^(k−2)
+        let (sk1, sk2) = if self.ie.k_one {
+            (1.0, 0.0)
+        } else if s > 0.0 {
+            match self.ie.km2 {
+                Some(m) => {
+                    let t = ipow(s, m);
+                    (t * s, t)
+                }
+                None => {
+                    let t = math::exp((k - 1.0) * math::ln(s));
+                    (t, t / s)
+                }
             }
-        } else if k == 1.0 {
-            1.0
         } else {
-            0.0
+            (0.0, 0.0)
         };
-        let q = sk1 * s + pz1 * zs;
+        let q = sk1 * s + z1 * zs;
         let phis = self.root_n1(q);
-        // dQ/d(ξ, η, ζ) (magnitudes)
-        let dqx = n1 * sk1 * px1;
-        let dqy = n1 * sk1 * py1;
-        let dqz = n1 * pz1;
+        let c = phis / q;
         let sx = if p.x < 0.0 { -1.0 } else { 1.0 };
         let sy = if p.y < 0.0 { -1.0 } else { 1.0 };
         let sz = if p.z < 0.0 { -1.0 } else { 1.0 };
-        let gq = V3::new(
-            sx * dqx * self.inv.x,
-            sy * dqy * self.inv.y,
-            sz * dqz * self.inv.z,
-        );
-        let f1 = phis / (n1 * q);
-        let grad = gq * f1;
-        if !want_hess {
-            return GaugeEval {
-                phi: u * phis,
-                grad,
-                hess: Mat3::ZERO,
-            };
-        }
-        // Second derivatives of Q.
-        let pow_m2 = |v: f64, v1: f64, n: f64| -> f64 {
-            // v^(n−2) from v1 = v^(n−1)
-            if v > 0.0 {
-                v1 / v
-            } else if n == 2.0 {
-                1.0
-            } else {
-                0.0
-            }
-        };
-        let cross = if s > 0.0 {
-            n1 * (k - 1.0) * (sk1 / s) * n2
-        } else {
-            0.0
-        };
-        let qxx = n1 * (cross / n1 * px1 * px1 + sk1 * (n2 - 1.0) * pow_m2(xs, px1, n2));
-        let qyy = n1 * (cross / n1 * py1 * py1 + sk1 * (n2 - 1.0) * pow_m2(ys, py1, n2));
-        let qxy = cross * px1 * py1;
-        let qzz = n1 * (n1 - 1.0) * pow_m2(zs, pz1, n1);
         let (ia, ib, ic) = (self.inv.x, self.inv.y, self.inv.z);
-        let hq = [
-            [qxx * ia * ia, sx * sy * qxy * ia * ib, 0.0],
-            [sx * sy * qxy * ia * ib, qyy * ib * ib, 0.0],
-            [0.0, 0.0, qzz * ic * ic],
-        ];
-        let f2 = (1.0 / n1) * (1.0 / n1 - 1.0) * phis / (q * q);
-        let g = [gq.x, gq.y, gq.z];
-        let mut h = Mat3::ZERO;
-        let inv_u = 1.0 / u;
-        for i in 0..3 {
-            for j in 0..3 {
-                h.m[i][j] = (f1 * hq[i][j] + f2 * g[i] * g[j]) * inv_u;
-            }
-        }
-        GaugeEval {
-            phi: u * phis,
+        let grad = V3::new(
+            sx * (c * sk1 * x1 * ia),
+            sy * (c * sk1 * y1 * ib),
+            sz * (c * z1 * ic),
+        );
+        let phi = u * phis;
+        // Hessian of Q/n1 in the scaled coordinates, times the inverse half axes.
+        let cross = (k - 1.0) * n2 * sk2;
+        Ev {
+            phi,
             grad,
-            hess: h,
+            alpha: c * iu,
+            hxx: (cross * x1 * x1 + sk1 * (n2 - 1.0) * x2) * (ia * ia),
+            hyy: (cross * y1 * y1 + sk1 * (n2 - 1.0) * y2) * (ib * ib),
+            hxy: sx * sy * (cross * x1 * y1) * (ia * ib),
+            hzz: (n1 - 1.0) * z2 * (ic * ic),
+            beta: (1.0 - n1) / phi,
         }
     }
 
@@ -525,8 +716,7 @@ impl Superquadric {
     /// Radius of curvature at a body-frame surface point, per [`CurvatureRadius`], capped at
     /// `cap` bounding radii.
     pub fn curvature_radius(&self, p: V3, kind: CurvatureRadius, cap: f64) -> f64 {
-        let e = self.gauge_eval(p);
-        curvature_radius_from(&e, kind, cap * self.bound)
+        self.ev(p).curvature_radius(kind, cap * self.bound)
     }
 }
 
@@ -538,72 +728,10 @@ pub enum CurvatureRadius {
     Gaussian,
     /// `R = 1/|H|`, H the mean curvature.
     Mean,
-}
-
-fn curvature_radius_from(e: &GaugeEval, kind: CurvatureRadius, cap: f64) -> f64 {
-    let g = e.grad;
-    let h = &e.hess.m;
-    let g2 = g.norm2();
-    if g2.is_nan() || g2 <= 0.0 {
-        return cap;
-    }
-    let r = match kind {
-        CurvatureRadius::Gaussian => {
-            // gᵀ adj(H) g
-            let adj = [
-                [
-                    h[1][1] * h[2][2] - h[1][2] * h[2][1],
-                    h[0][2] * h[2][1] - h[0][1] * h[2][2],
-                    h[0][1] * h[1][2] - h[0][2] * h[1][1],
-                ],
-                [
-                    h[1][2] * h[2][0] - h[1][0] * h[2][2],
-                    h[0][0] * h[2][2] - h[0][2] * h[2][0],
-                    h[0][2] * h[1][0] - h[0][0] * h[1][2],
-                ],
-                [
-                    h[1][0] * h[2][1] - h[1][1] * h[2][0],
-                    h[0][1] * h[2][0] - h[0][0] * h[2][1],
-                    h[0][0] * h[1][1] - h[0][1] * h[1][0],
-                ],
-            ];
-            let gv = [g.x, g.y, g.z];
-            let mut kk = 0.0;
-            for i in 0..3 {
-                for j in 0..3 {
-                    kk += gv[i] * adj[i][j] * gv[j];
-                }
-            }
-            let kk = kk / (g2 * g2);
-            if kk > 0.0 {
-                1.0 / math::sqrt(kk)
-            } else {
-                f64::INFINITY
-            }
-        }
-        CurvatureRadius::Mean => {
-            let gv = [g.x, g.y, g.z];
-            let mut ghg = 0.0;
-            for i in 0..3 {
-                for j in 0..3 {
-                    ghg += gv[i] * h[i][j] * gv[j];
-                }
-            }
-            let tr = h[0][0] + h[1][1] + h[2][2];
-            let gn = math::sqrt(g2);
-            let hm = (ghg - g2 * tr) / (2.0 * g2 * gn);
-            if hm != 0.0 {
-                1.0 / hm.abs()
-            } else {
-                f64::INFINITY
-            }
-        }
-    };
-    if r.is_finite() {
-        math::min(r, cap)
-    } else {
-        cap
-    }
+    /// Not computed: every radius is NaN. For contact laws that use no curvature radius
+    /// (Hooke); it also lets the 1-D surface solves stop one evaluation earlier (see
+    /// [`sq_pair`]).
+    Skip,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -629,18 +757,28 @@ impl Pose {
 /// `ra`, `rb` whose columns are the box axes, centre offset `t = c_b − c_a`). `true` when a
 /// separating axis exists (the boxes, hence the bodies, are apart).
 pub fn obb_separated(ea: V3, ra: &Mat3, eb: V3, rb: &Mat3, t: V3) -> bool {
+    // R = raᵀ rb, T in a's frame.
+    let mut r = Mat3::ZERO;
+    for i in 0..3 {
+        for j in 0..3 {
+            r.m[i][j] = ra.col(i).dot(rb.col(j));
+        }
+    }
+    obb_separated_rel(ea, eb, &r, ra.tmul_vec(t))
+}
+
+/// [`obb_separated`] with `r = raᵀ rb` (B's axes in A's frame) and `t` in A's frame.
+fn obb_separated_rel(ea: V3, eb: V3, rm: &Mat3, t: V3) -> bool {
     let ea = ea.to_array();
     let eb = eb.to_array();
-    // R = raᵀ rb, T in a's frame.
-    let mut r = [[0.0; 3]; 3];
+    let r = &rm.m;
     let mut ar = [[0.0; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
-            r[i][j] = ra.col(i).dot(rb.col(j));
             ar[i][j] = r[i][j].abs() + 1e-12;
         }
     }
-    let tt = [ra.col(0).dot(t), ra.col(1).dot(t), ra.col(2).dot(t)];
+    let tt = t.to_array();
     for i in 0..3 {
         let rb_ = eb[0] * ar[i][0] + eb[1] * ar[i][1] + eb[2] * ar[i][2];
         if tt[i].abs() > ea[i] + rb_ {
@@ -740,11 +878,16 @@ impl SqParams {
     }
 }
 
-/// Warm start: the previous step's midway point (world) and multiplier.
+/// Warm start: the previous step's midway point and multiplier. The point is kept relative to
+/// A's centre in **A's body frame** (A is the first body of [`sq_pair`]), so a common
+/// translation or rotation of the pair between steps does not move it; the caller keeps the
+/// pair's order fixed from step to step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Warm {
-    pub x0: V3,
+    /// Midway point `R_Aᵀ (X₀ − c_A)`.
+    pub x0_a: V3,
+    /// Multiplier λ (`∇Φ_A = −λ ∇Φ_B` at X₀).
     pub lambda: f64,
 }
 
@@ -796,24 +939,45 @@ pub struct SqOutcome {
     pub level: f64,
 }
 
-struct Body<'a> {
-    sq: &'a Superquadric,
-    c: V3,
+/// The pair in A's body frame: A at the origin with identity axes, B at `c` with axes the
+/// columns of `r` (`r = R_Aᵀ R_B`). Every evaluation of B transforms the point into B's frame
+/// (`rᵀ(x − c)`) and the gradient back (`r g`); A needs no transform.
+struct Pair<'a> {
+    a: &'a Superquadric,
+    b: &'a Superquadric,
     r: Mat3,
+    c: V3,
 }
 
-impl Body<'_> {
-    #[inline]
-    fn eval(&self, x: V3) -> (f64, V3, Mat3) {
-        let e = self.sq.gauge_eval(self.r.tmul_vec(x - self.c));
-        let g = self.r.mul_vec(e.grad);
-        let h = self.r.matmul(&e.hess).matmul(&self.r.transpose());
-        (e.phi, g, h)
+/// An evaluation of one body at a point of A's frame: the body-frame evaluation and the
+/// gradient in A's frame.
+#[derive(Clone, Copy)]
+struct Side {
+    e: Ev,
+    g: V3,
+}
+
+impl Pair<'_> {
+    #[inline(always)]
+    fn ev_a(&self, x: V3) -> Side {
+        let e = self.a.ev(x);
+        Side { e, g: e.grad }
+    }
+    #[inline(always)]
+    fn ev_b(&self, x: V3) -> Side {
+        let e = self.b.ev(self.r.tmul_vec(x - self.c));
+        Side {
+            e,
+            g: self.r.mul_vec(e.grad),
+        }
     }
     #[inline]
-    fn eval_g(&self, x: V3) -> (f64, V3) {
-        let (phi, g) = self.sq.gauge_grad(self.r.tmul_vec(x - self.c));
-        (phi, self.r.mul_vec(g))
+    fn hess_a(&self, s: &Side) -> Sym3 {
+        s.e.hess_body()
+    }
+    #[inline]
+    fn hess_b(&self, s: &Side) -> Sym3 {
+        s.e.hess_rot(&self.r, s.g)
     }
 }
 
@@ -833,8 +997,9 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
         }
         a.swap(col, piv);
         b.swap(col, piv);
+        let inv = 1.0 / a[col][col];
         for r in col + 1..4 {
-            let f = a[r][col] / a[col][col];
+            let f = a[r][col] * inv;
             for c in col..4 {
                 a[r][c] -= f * a[col][c];
             }
@@ -856,55 +1021,45 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
     }
 }
 
-/// Newton on the midway-point system from `(x, lam)`; returns the solution and iterations, or
-/// `None` with the iterations spent.
+/// Newton on the midway-point system from `(x, lam)` with the evaluations `(ea, eb)` there
+/// (A's frame); returns the solution and iterations, or `None` with the iterations spent.
+/// Trial points are evaluated with the Hessian in factored form ([`Ev`]); it is assembled
+/// only for the next Jacobian, so the converged point costs no Hessian.
+#[allow(clippy::too_many_arguments)]
 fn midway_newton(
-    a: &Body,
-    b: &Body,
+    pr: &Pair,
     mut x: V3,
     mut lam: f64,
+    mut ea: Side,
+    mut eb: Side,
     len: f64,
     p: &SqParams,
+    cap: u32,
 ) -> (Option<Midway>, u32) {
-    let merit = |pa: f64, ga: V3, pb: f64, gb: V3, lam: f64| -> f64 {
-        let r1 = (ga + gb * lam).norm() * len;
-        let r2 = pa - pb;
+    let merit = |ea: &Side, eb: &Side, lam: f64| -> f64 {
+        let r1 = (ea.g + eb.g * lam).norm() * len;
+        let r2 = ea.e.phi - eb.e.phi;
         r1 * r1 + r2 * r2
     };
-    let (mut pa, mut ga, mut ha) = a.eval(x);
-    let (mut pb, mut gb, mut hb) = b.eval(x);
-    let mut m = merit(pa, ga, pb, gb, lam);
+    let mut m = merit(&ea, &eb, lam);
     let tol2 = p.tol * p.tol;
     let mut it = 0u32;
-    while it < p.max_iter {
+    while it < cap {
         if m <= tol2 {
-            return (
-                Some(Midway {
-                    x,
-                    lam,
-                    pa,
-                    ga,
-                    pb,
-                    gb,
-                }),
-                it,
-            );
+            return (Some(Midway { x, lam, ea, eb }), it);
         }
         it += 1;
-        let mut jm = [[0.0; 4]; 4];
-        for i in 0..3 {
-            for j in 0..3 {
-                jm[i][j] = ha.m[i][j] + lam * hb.m[i][j];
-            }
-        }
-        let gbv = gb.to_array();
-        let dg = (ga - gb).to_array();
-        for i in 0..3 {
-            jm[i][3] = gbv[i];
-            jm[3][i] = dg[i];
-        }
+        let h = pr.hess_a(&ea).add_scaled(lam, pr.hess_b(&eb)).0;
+        let (ga, gb) = (ea.g, eb.g);
+        let dg = ga - gb;
+        let jm = [
+            [h[0], h[3], h[4], gb.x],
+            [h[3], h[1], h[5], gb.y],
+            [h[4], h[5], h[2], gb.z],
+            [dg.x, dg.y, dg.z, 0.0],
+        ];
         let r1 = ga + gb * lam;
-        let rhs = [-r1.x, -r1.y, -r1.z, -(pa - pb)];
+        let rhs = [-r1.x, -r1.y, -r1.z, -(ea.e.phi - eb.e.phi)];
         let Some(d) = solve4(jm, rhs) else {
             return (None, it);
         };
@@ -923,18 +1078,14 @@ fn midway_newton(
             let ln = lam + alpha * dl;
             if ln > 0.0 {
                 let xn = x + dx * alpha;
-                let (pa1, ga1, ha1) = a.eval(xn);
-                let (pb1, gb1, hb1) = b.eval(xn);
-                let m1 = merit(pa1, ga1, pb1, gb1, ln);
+                let ea1 = pr.ev_a(xn);
+                let eb1 = pr.ev_b(xn);
+                let m1 = merit(&ea1, &eb1, ln);
                 if m1 < m || m1 <= tol2 {
                     x = xn;
                     lam = ln;
-                    pa = pa1;
-                    ga = ga1;
-                    ha = ha1;
-                    pb = pb1;
-                    gb = gb1;
-                    hb = hb1;
+                    ea = ea1;
+                    eb = eb1;
                     m = m1;
                     accepted = true;
                     break;
@@ -947,30 +1098,18 @@ fn midway_newton(
         }
     }
     if m <= tol2 {
-        (
-            Some(Midway {
-                x,
-                lam,
-                pa,
-                ga,
-                pb,
-                gb,
-            }),
-            it,
-        )
+        (Some(Midway { x, lam, ea, eb }), it)
     } else {
         (None, it)
     }
 }
 
-/// A converged midway point with the gauges and gradients there.
+/// A converged midway point (A's frame) with the evaluations there.
 struct Midway {
     x: V3,
     lam: f64,
-    pa: f64,
-    ga: V3,
-    pb: f64,
-    gb: V3,
+    ea: Side,
+    eb: Side,
 }
 
 /// Exponent of the smooth-max pre-solve.
@@ -981,27 +1120,23 @@ const SMOOTH_P: f64 = 8.0;
 /// direction, and an Armijo line search on Ψ. Its minimiser has opposite gradients (the normal
 /// condition of the midway point) with `λ = (Φ_B/Φ_A)^(P−1)` and `Φ_A ≈ Φ_B`; the midway-point
 /// Newton then converges from there. Returns the point and `λ`, and the iterations.
-fn smooth_max_presolve(
-    a: &Body,
-    b: &Body,
-    mut x: V3,
-    len: f64,
-    cap: u32,
-) -> (Option<(V3, f64)>, u32) {
+fn smooth_max_presolve(pr: &Pair, mut x: V3, len: f64, cap: u32) -> (Option<(V3, f64)>, u32) {
     let pp = SMOOTH_P;
     let ip = Some(SMOOTH_P as u32);
     let im1 = Some(SMOOTH_P as u32 - 1);
     let im2 = Some(SMOOTH_P as u32 - 2);
     let psi_at = |x: V3| -> f64 {
-        let (pa, _) = a.eval_g(x);
-        let (pb, _) = b.eval_g(x);
+        let pa = pr.ev_a(x).e.phi;
+        let pb = pr.ev_b(x).e.phi;
         powr(pa, pp, ip) + powr(pb, pp, ip)
     };
     let mut it = 0u32;
     while it < cap {
         it += 1;
-        let (pa, ga, ha) = a.eval(x);
-        let (pb, gb, hb) = b.eval(x);
+        let sa = pr.ev_a(x);
+        let sb = pr.ev_b(x);
+        let (pa, ga, ha) = (sa.e.phi, sa.g, pr.hess_a(&sa).to_mat3());
+        let (pb, gb, hb) = (sb.e.phi, sb.g, pr.hess_b(&sb).to_mat3());
         let psi = powr(pa, pp, ip) + powr(pb, pp, ip);
         let wa = pp * powr(pa, pp - 1.0, im1);
         let wb = pp * powr(pb, pp - 1.0, im1);
@@ -1052,37 +1187,70 @@ fn smooth_max_presolve(
     (None, it)
 }
 
-/// Solve `Φ(x0 + t dir) = 1` for `t ∈ (0, t_hi]` (Φ(x0) < 1, Φ(x0 + t_hi dir) ≥ 1) by Newton
-/// with bisection safeguard. Returns `t` and iterations.
-fn surface_along(body: &Body, x0: V3, dir: V3, t_hi: f64, p: &SqParams) -> (Option<f64>, u32) {
+/// Solve `Φ(x0 + t dir) = 1` (body frame of `body`) for `t ∈ (0, t_hi]` (Φ(x0) < 1,
+/// Φ(x0 + t_hi dir) ≥ 1) by Newton with bisection safeguard, from `t0` (a guess; outside the
+/// bracket the midpoint is used). Returns `t`, the evaluation at `x0 + t dir` (for the
+/// curvature) and the iterations. With `predicted`, a Newton step whose second-order
+/// remainder `½ Φ'' δ²` (Φ'' from the evaluation before the step) is below `tol/10` is
+/// accepted without evaluating its end point (the returned evaluation is then the one before
+/// the step, off the surface by δ: not for the curvature).
+fn surface_along(
+    body: &Superquadric,
+    x0: V3,
+    dir: V3,
+    t_hi: f64,
+    t0: f64,
+    p: &SqParams,
+    predicted: bool,
+) -> (Option<(f64, Ev)>, u32) {
     let (mut lo, mut hi) = (0.0, t_hi);
-    let mut t = 0.0;
+    let mut t = if t0 > 0.0 && t0 < t_hi {
+        t0
+    } else {
+        0.5 * t_hi
+    };
     let cap = p.max_iter.saturating_mul(3).max(60);
     let mut it = 0;
     while it < cap {
         it += 1;
-        let (phi, g) = body.eval_g(x0 + dir * t);
-        let h = phi - 1.0;
+        let e = body.ev(x0 + dir * t);
+        let h = e.phi - 1.0;
         if h.abs() <= p.tol {
-            return (Some(t), it);
+            return (Some((t, e)), it);
         }
         if h < 0.0 {
             lo = t;
         } else {
             hi = t;
         }
-        let dh = g.dot(dir);
+        let dh = e.grad.dot(dir);
         let tn = if dh > 0.0 { t - h / dh } else { f64::NAN };
-        t = if tn > lo && tn < hi {
-            tn
+        if tn > lo && tn < hi {
+            if predicted {
+                let dt = tn - t;
+                if 0.5 * e.quad_body(dir).abs() * dt * dt <= 0.1 * p.tol {
+                    return (Some((tn, e)), it);
+                }
+            }
+            t = tn;
         } else {
-            0.5 * (lo + hi)
-        };
+            t = 0.5 * (lo + hi);
+        }
         if hi - lo <= 1e-15 * t_hi {
-            return (Some(t), it);
+            return (Some((t, body.ev(x0 + dir * t))), it);
         }
     }
     (None, it)
+}
+
+/// First guess of the surface crossing along `dir` from a point with gauge `phi < 1`, slope
+/// `gd = ∇Φ·dir > 0` and curvature `hd = dirᵀ H dir ≥ 0`: the root of the quadratic model
+/// `phi + gd t + ½ hd t² = 1` (in the cancellation-free form).
+#[inline]
+fn quadratic_guess(phi: f64, gd: f64, hd: f64) -> f64 {
+    let r = 1.0 - phi;
+    let hd = math::max(hd, 0.0);
+    2.0 * r / (gd + math::sqrt(gd * gd + 2.0 * hd * r))
 }
 
 /// Contact detection between superquadric `a` at `pa` and `b` at `pb` (see the module docs).
@@ -1107,7 +1275,7 @@ pub fn sq_pair(
     let d = t.norm();
     let (ra, rb) = (a.bounding_radius(), b.bounding_radius());
     let zero_warm = Warm {
-        x0: pa.position,
+        x0_a: V3::ZERO,
         lambda: 1.0,
     };
     if d.is_nan() || d <= 0.0 {
@@ -1119,19 +1287,18 @@ pub fn sq_pair(
     }
     let ma = pa.orientation.to_matrix();
     let mb = pb.orientation.to_matrix();
-    if obb_separated(a.obb_half_extents(), &ma, b.obb_half_extents(), &mb, t) {
+    // B in A's frame.
+    let mut r = Mat3::ZERO;
+    for i in 0..3 {
+        for j in 0..3 {
+            r.m[i][j] = ma.col(i).dot(mb.col(j));
+        }
+    }
+    let c = ma.tmul_vec(t);
+    if obb_separated_rel(a.obb_half_extents(), b.obb_half_extents(), &r, c) {
         return none(SqStatus::SeparatedPrecheck, 0, zero_warm, f64::INFINITY);
     }
-    let ba = Body {
-        sq: a,
-        c: pa.position,
-        r: ma,
-    };
-    let bb = Body {
-        sq: b,
-        c: pb.position,
-        r: mb,
-    };
+    let pr = Pair { a, b, r, c };
     let len = 0.5 * (ra + rb);
     let mut iters = 0u32;
     let mut restarted = false;
@@ -1143,37 +1310,38 @@ pub fn sq_pair(
         warm
     };
     if let Some(w) = warm {
-        if w.x0.is_finite() && w.lambda > 0.0 && w.lambda.is_finite() {
-            let (s, it) = midway_newton(&ba, &bb, w.x0, w.lambda, len, p);
+        if w.x0_a.is_finite() && w.lambda > 0.0 && w.lambda.is_finite() {
+            let x = w.x0_a;
+            let (s, it) =
+                midway_newton(&pr, x, w.lambda, pr.ev_a(x), pr.ev_b(x), len, p, p.max_iter);
             iters += it;
             sol = s;
             restarted = sol.is_none();
         }
     }
+    // The cold point: on the centre line where both gauges are equal.
+    let cold_point = || {
+        let u = c * (1.0 / d);
+        let la = 1.0 / a.gauge(u);
+        let lb = 1.0 / b.gauge(r.tmul_vec(-u));
+        u * (d * la / (la + lb))
+    };
     if sol.is_none() {
-        // Cold start: the point on the centre line where both gauges are equal.
-        let u = t * (1.0 / d);
-        let la = 1.0 / a.gauge(pa.orientation.rotate_inv(u));
-        let lb = 1.0 / b.gauge(pb.orientation.rotate_inv(-u));
-        let x = pa.position + u * (d * la / (la + lb));
-        let (_, ga) = ba.eval_g(x);
-        let (_, gb) = bb.eval_g(x);
-        let lam = ga.norm() / gb.norm();
-        let (s, it) = midway_newton(&ba, &bb, x, lam, len, p);
+        let x = cold_point();
+        let (ea, eb) = (pr.ev_a(x), pr.ev_b(x));
+        let lam = ea.e.grad.norm() / eb.e.grad.norm();
+        let (s, it) = midway_newton(&pr, x, lam, ea, eb, len, p, p.max_iter);
         iters += it;
         sol = s;
     }
     if sol.is_none() {
         // Fallback 1: the smooth-max pre-solve from the cold point, then the midway Newton.
-        let u = t * (1.0 / d);
-        let la = 1.0 / a.gauge(pa.orientation.rotate_inv(u));
-        let lb = 1.0 / b.gauge(pb.orientation.rotate_inv(-u));
-        let x = pa.position + u * (d * la / (la + lb));
-        let (pre, it) = smooth_max_presolve(&ba, &bb, x, len, p.max_iter.saturating_mul(3));
+        let (pre, it) = smooth_max_presolve(&pr, cold_point(), len, p.max_iter.saturating_mul(3));
         iters += it;
         if let Some((x, lam)) = pre {
             if lam > 0.0 && lam.is_finite() {
-                let (s, it) = midway_newton(&ba, &bb, x, lam, len, p);
+                let (s, it) =
+                    midway_newton(&pr, x, lam, pr.ev_a(x), pr.ev_b(x), len, p, p.max_iter);
                 iters += it;
                 sol = s;
             }
@@ -1183,23 +1351,14 @@ pub fn sq_pair(
     if sol.is_none() {
         // Fallback 2: start between the support points of A and B along the centre line, with
         // three times the iteration cap.
-        let u = t * (1.0 / d);
-        let sa = pa.position
-            + pa.orientation
-                .rotate(a.support(pa.orientation.rotate_inv(u)));
-        let sb = pb.position
-            + pb.orientation
-                .rotate(b.support(pb.orientation.rotate_inv(-u)));
+        let u = c * (1.0 / d);
+        let sa = a.support(u);
+        let sb = c + r.mul_vec(b.support(r.tmul_vec(-u)));
         let x = (sa + sb) * 0.5;
-        let (_, ga) = ba.eval_g(x);
-        let (_, gb) = bb.eval_g(x);
-        let lam = ga.norm() / gb.norm();
-        let p3 = SqParams {
-            max_iter: p.max_iter.saturating_mul(3),
-            ..*p
-        };
+        let (ea, eb) = (pr.ev_a(x), pr.ev_b(x));
+        let lam = ea.e.grad.norm() / eb.e.grad.norm();
         if lam > 0.0 && lam.is_finite() {
-            let (s, it) = midway_newton(&ba, &bb, x, lam, len, &p3);
+            let (s, it) = midway_newton(&pr, x, lam, ea, eb, len, p, p.max_iter.saturating_mul(3));
             iters += it;
             sol = s;
         }
@@ -1215,37 +1374,46 @@ pub fn sq_pair(
             level: f64::NAN,
         };
     };
-    let (x0, lam, phia, ga, phib, gb) = (mw.x, mw.lam, mw.pa, mw.ga, mw.pb, mw.gb);
-    let w = Warm { x0, lambda: lam };
-    let level = 0.5 * (phia + phib);
+    let (x0, ea, eb) = (mw.x, mw.ea, mw.eb);
+    let w = Warm {
+        x0_a: x0,
+        lambda: mw.lam,
+    };
+    let level = 0.5 * (ea.e.phi + eb.e.phi);
     if level >= 1.0 {
         let mut o = none(SqStatus::Separated, iters, w, level);
         o.restarted = restarted;
         return o;
     }
-    let (Some(na), Some(nb)) = (ga.normalized(), gb.normalized()) else {
+    let (Some(na), Some(nb)) = (ea.g.normalized(), eb.g.normalized()) else {
         return none(SqStatus::NotConverged, iters, zero_warm, level);
     };
     let Some(n) = (na - nb).normalized() else {
         return none(SqStatus::NotConverged, iters, zero_warm, level);
     };
-    let (ta, ia) = surface_along(&ba, x0, n, (x0 - pa.position).norm() + ra, p);
-    let (tb, ib) = surface_along(&bb, x0, -n, (x0 - pb.position).norm() + rb, p);
+    // Surface points along x0 ± t n, each solved in its own body frame from the quadratic
+    // model of Φ at x0 (gradient and Hessian known there).
+    let ta0 = quadratic_guess(ea.e.phi, ea.g.dot(n), ea.e.quad_body(n));
+    let skip = p.curvature == CurvatureRadius::Skip;
+    let (sa, ia) = surface_along(a, x0, n, x0.norm() + ra, ta0, p, skip);
+    let xb0 = r.tmul_vec(x0 - c);
+    let nb_body = r.tmul_vec(-n);
+    let tb0 = quadratic_guess(eb.e.phi, eb.e.grad.dot(nb_body), eb.e.quad_body(nb_body));
+    let (sb, ib) = surface_along(b, xb0, nb_body, xb0.norm() + rb, tb0, p, skip);
     iters += ia + ib;
-    let (Some(ta), Some(tb)) = (ta, tb) else {
+    let (Some((ta, sfa)), Some((tb, sfb))) = (sa, sb) else {
         return none(SqStatus::NotConverged, iters, zero_warm, level);
     };
-    let point_a = x0 + n * ta;
-    let point_b = x0 - n * tb;
-    let ea = a.gauge_eval(pa.orientation.rotate_inv(point_a - pa.position));
-    let eb = b.gauge_eval(pb.orientation.rotate_inv(point_b - pb.position));
-    let radius_a = curvature_radius_from(&ea, p.curvature, p.radius_cap * ra);
-    let radius_b = curvature_radius_from(&eb, p.curvature, p.radius_cap * rb);
+    let radius_a = sfa.curvature_radius(p.curvature, p.radius_cap * ra);
+    let radius_b = sfb.curvature_radius(p.curvature, p.radius_cap * rb);
+    // Back to the world frame.
+    let point_a = pa.position + ma.mul_vec(x0 + n * ta);
+    let point_b = pa.position + ma.mul_vec(x0 - n * tb);
     SqOutcome {
         status: SqStatus::Contact,
         contact: Some(SqContact {
             overlap: ta + tb,
-            normal: n,
+            normal: ma.mul_vec(n),
             point: (point_a + point_b) * 0.5,
             point_a,
             point_b,
