@@ -981,8 +981,10 @@ impl Pair<'_> {
     }
 }
 
-/// Solve the 4×4 system `a x = b` by Gaussian elimination with partial pivoting.
+/// Solve the 4×4 system `a x = b` by Gaussian elimination with partial pivoting (one
+/// reciprocal per pivot, used for the elimination and the back substitution).
 fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    let mut inv = [0.0; 4];
     for col in 0..4 {
         let mut piv = col;
         let mut best = a[col][col].abs();
@@ -995,12 +997,14 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
         if best.is_nan() || best <= 1e-300 {
             return None;
         }
-        a.swap(col, piv);
-        b.swap(col, piv);
-        let inv = 1.0 / a[col][col];
+        if piv != col {
+            a.swap(col, piv);
+            b.swap(col, piv);
+        }
+        inv[col] = 1.0 / a[col][col];
         for r in col + 1..4 {
-            let f = a[r][col] * inv;
-            for c in col..4 {
+            let f = a[r][col] * inv[col];
+            for c in col + 1..4 {
                 a[r][c] -= f * a[col][c];
             }
             b[r] -= f * b[col];
@@ -1012,7 +1016,7 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
         for c in r + 1..4 {
             s -= a[r][c] * x[c];
         }
-        x[r] = s / a[r][r];
+        x[r] = s * inv[r];
     }
     if x.iter().all(|v| v.is_finite()) {
         Some(x)
