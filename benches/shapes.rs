@@ -549,6 +549,17 @@ fn main() {
             ),
         ));
     }
+    if !mix_rows.is_empty() {
+        print_mix(npack, &mix_rows);
+    }
+    println!();
+    println!(
+        "iterations = Newton iterations of the midway-point solve + 1-D surface solves; tol = {:e}, cap = {}",
+        p.tol, p.max_iter
+    );
+}
+
+fn print_mix(npack: usize, mix_rows: &[String]) {
     println!();
     println!(
         "## Packing mix: warm neighbour-list pairs ({npack} bodies, periodic, skin 10 % of the bounding diameter)"
@@ -556,12 +567,7 @@ fn main() {
     println!();
     println!("| shape | solid fraction | neighbours / body | ns / pair | × sphere pair | same list as spheres, ns / pair | bounding sphere / box / solve: separated / contact | pairs | contacts / body | packing |");
     println!("|---|---:|---:|---:|---:|---:|---|---:|---:|---|");
-    for r in &mix_rows {
+    for r in mix_rows {
         println!("{r}");
     }
-    println!();
-    println!(
-        "iterations = Newton iterations of the midway-point solve + 1-D surface solves; tol = {:e}, cap = {}",
-        p.tol, p.max_iter
-    );
 }

@@ -949,3 +949,66 @@ fn skipping_the_curvature_radius_changes_nothing_else() {
     );
     assert!(c.unwrap().radius.is_nan());
 }
+
+/// The robustness scan quoted in the module docs ("Measured robustness"): 20 000 random pairs
+/// of equal bodies per shape, centre distance 0.9–1.0 of the projection-touching distance,
+/// default parameters; prints failures and restarts for the new and the old solver. Run with
+/// `cargo test --release --test superquadric -- --ignored robustness_scan --nocapture`.
+#[test]
+#[ignore]
+fn robustness_scan() {
+    let p = SqParams::default();
+    let shapes = [
+        ("n = 4", Superquadric::new(1.0, 1.0, 1.0, 4.0, 4.0).unwrap()),
+        ("n = 8", Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap()),
+        (
+            "n = 16",
+            Superquadric::new(1.0, 1.0, 1.0, 16.0, 16.0).unwrap(),
+        ),
+        (
+            "n = 50",
+            Superquadric::new(1.0, 1.0, 1.0, 50.0, 50.0).unwrap(),
+        ),
+        (
+            "(2, 7.5)",
+            Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+        ),
+        (
+            "(2, 50)",
+            Superquadric::new(0.5, 0.5, 1.0, 2.0, 50.0).unwrap(),
+        ),
+        (
+            "(50, 2)",
+            Superquadric::new(1.0, 1.0, 0.5, 50.0, 2.0).unwrap(),
+        ),
+        ("5:1:1", Superquadric::new(1.0, 0.2, 0.2, 2.0, 2.0).unwrap()),
+    ];
+    let mut rng = Rng::new(31337);
+    for (name, s) in &shapes {
+        let (mut bad, mut bad_old, mut rst, mut rst_old) = (0, 0, 0, 0);
+        for _ in 0..20_000 {
+            let qa = random_quat(&mut rng);
+            let qb = random_quat(&mut rng);
+            let u = V3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            )
+            .normalized()
+            .unwrap();
+            let ha = s.support(qa.rotate_inv(u)).dot(qa.rotate_inv(u));
+            let hb = s.support(qb.rotate_inv(-u)).dot(qb.rotate_inv(-u));
+            let pa = pose(V3::ZERO, qa);
+            let pb = pose(u * ((ha + hb) * rng.range(0.9, 1.0)), qb);
+            let o = sq_pair(s, &pa, s, &pb, None, &p);
+            let q = sq_reference::old_sq_pair(s, &pa, s, &pb, None, &p);
+            bad += (o.status == SqStatus::NotConverged) as u32;
+            bad_old += (q.status == SqStatus::NotConverged) as u32;
+            rst += o.restarted as u32;
+            rst_old += q.restarted as u32;
+        }
+        println!(
+            "{name}: failures {bad} (old solver {bad_old}), restarts {rst} (old {rst_old}) of 20000"
+        );
+    }
+}

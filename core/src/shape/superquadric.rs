@@ -24,8 +24,14 @@
 //! the exponents — where `F` varies like `|x|^n1` (1e8 for n = 8 at twice the size), Φ
 //! varies linearly. Evaluations are done at the scaled point `x/u`, `u = max(|x|/a, |y|/b,
 //! |z|/c)`, using `Φ(x) = u Φ(x/u)`, `∇Φ(x) = ∇Φ(x/u)`, `H(x) = H(x/u)/u`, so no power overflows
-//! or underflows harmfully. Integer exponents up to 64 use repeated multiplication, others
-//! `math::pow`.
+//! or underflows harmfully (every power is of a number in `[0, 1]`, and `Q = s^k + z^n1 ∈
+//! [1, 2^k + 1]`). Each coordinate needs one power `v^(n−2)` (`v^(n−1)`, `v^n` follow by
+//! multiplication), the xy-section one `s^(k−1)` and the sum one root `Q^(1/n1)`: integer
+//! exponents up to 64 by (unrolled) multiplication, other exponents as `exp(e ln v)` through
+//! [`crate::math`] (one `ln` per base); the root by nested square roots for n1 = 2, 4, …, 64,
+//! a cube root and square roots for n1 = 3·2^m, else `exp(ln Q / n1)`. One evaluation gives
+//! Φ, ∇Φ and the Hessian in factored form `H = α D + β ∇Φ∇Φᵀ` (`D` block diagonal, from the
+//! same powers); the 3×3 Hessian is assembled only where a Newton step needs it.
 //!
 //! # Pair contact ("midway point")
 //!
@@ -40,23 +46,41 @@
 //!
 //! by Newton's method (analytic Hessians, 4×4 elimination with partial pivoting) with a
 //! backtracking line search on the residual, λ kept positive and the step limited to the bodies'
-//! size (safeguards). Starts, in order: the previous step's `(X₀, λ)` (warm); the point on the
+//! size (safeguards). Everything is solved in **A's body frame**: A sits at the origin with
+//! identity axes, B at `R_Aᵀ(c_B − c_A)` with axes `R_Aᵀ R_B` (the product the box pre-check
+//! needs anyway), so A's evaluations need no transform and B's one point and one gradient
+//! rotation; results are rotated back to the world at the end. Trial points of the line
+//! search are evaluated with the factored Hessian, so the converged point costs no Hessian
+//! assembly. Starts, in order: the previous step's `(X₀, λ)` (warm, kept as
+//! [`Warm::x0_a`], relative to A's centre in A's body frame, so a common motion of the pair
+//! does not spoil it); the point on the
 //! centre line where both gauges are equal (cold, exact for spheres); if that fails, a globally
 //! convergent pre-solve — Newton with Armijo line search on the convex `Φ_A⁸ + Φ_B⁸`, whose
 //! minimiser already has opposite gradients — followed by the midway Newton; last, the midpoint
 //! of the two support points along the centre line with 3× the iteration cap. Bodies are in
 //! contact iff `s < 1`. The contact normal is `n = (ĝ_A − ĝ_B)/|ĝ_A − ĝ_B|` (unit gradients at
 //! X₀; symmetric in A and B by construction); the surface points are found along the line
-//! `X₀ + t n` by a bracketed Newton/bisection solve of `Φ_A = 1` (t > 0) and `Φ_B = 1` (t < 0);
-//! the overlap is the distance between them and the contact point their midpoint. For two
-//! spheres this reproduces `δ = R1 + R2 − d` and the centre-line normal exactly.
+//! `X₀ + t n` by a bracketed Newton/bisection solve of `Φ_A = 1` (t > 0) and `Φ_B = 1` (t < 0),
+//! each in its own body frame, started at the root of the quadratic model of Φ at X₀ (value,
+//! gradient and Hessian known there; usually one Newton step and one check); the overlap is
+//! the distance between them and the contact point their midpoint. For two spheres this
+//! reproduces `δ = R1 + R2 − d` and the centre-line normal exactly. Results agree with the
+//! solver before these speed-ups (kept in `tests/common/sq_reference.rs`) to 1e-12 of the size
+//! (`tests/superquadric.rs`).
 //!
-//! Measured robustness (20 000 random pairs of equal bodies, random orientations, centre
-//! distance 0.9–1.0 of the projection-touching distance, default parameters): no failure for
-//! n = 4, 8, 16, (n1, n2) = (2, 7.5), (2, 50) and a 5:1:1 ellipsoid; 1 for n = 50 and 7 for
-//! (50, 2) (restarts needed in 0.01 % … 10 % of the pairs, most for the blockiest shapes). Without
-//! the pre-solve the midway Newton alone stalled in up to 2 % of the pairs (its least-squares
-//! merit has spurious minima at λ → 0 for thin or blocky bodies crossing deeply).
+//! Measured robustness (`tests/superquadric.rs::robustness_scan`, ignored by default: 20 000
+//! random pairs of equal bodies, random orientations, centre distance 0.9–1.0 of the
+//! projection-touching distance, default parameters): no failure for n = 4, 8, (n1, n2) =
+//! (2, 7.5), (2, 50) and a 5:1:1 ellipsoid; 1 for n = 16, 2 for n = 50 and 4 for (50, 2)
+//! (the solver before the speed-ups: 0, 1 and 8 — different pairs: these go through the
+//! fallbacks, whose path depends on the last bits); restarts needed in 0 … 11 % of the
+//! pairs, most for the blockiest shapes. Without the pre-solve the midway Newton alone stalled
+//! in up to 2 % of the pairs (its least-squares merit has spurious minima at λ → 0 for thin or
+//! blocky bodies crossing deeply).
+//!
+//! Cost (`benches/RESULTS.md`, "Shapes"): a warm pair in contact is ≈ 11 body evaluations
+//! (≈ 2.4 Newton iterations, two per surface point) and ≈ 2.4 Hessian assemblies and 4×4
+//! solves.
 //!
 //! Non-convergence (iteration cap, singular system, failed line search, failed 1-D solve) is
 //! returned as [`SqStatus::NotConverged`] with no contact, never as a silently wrong contact:
@@ -67,8 +91,14 @@
 //! At each surface point the Gaussian curvature `K = gᵀ adj(H) g / |g|⁴` (Goldman 2005, for an
 //! implicit surface with gradient g and Hessian H) gives `R = 1/√K` (or the mean curvature, as
 //! chosen in [`CurvatureRadius`]), capped at `SqParams::radius_cap` (default 10) bounding
-//! radii where the surface is flat (`K → 0` at the face centre of a box-like body); `R* = R_A R_B/(R_A + R_B)` (`R* = R_A`
-//! against a wall), as in Podlozhnyuk et al.
+//! radii where the surface is flat (`K → 0` at the face centre of a box-like body);
+//! `R* = R_A R_B/(R_A + R_B)` (`R* = R_A` against a wall), as in Podlozhnyuk et al. Both
+//! curvatures depend only on the block-diagonal part `D` of the factored Hessian (adding
+//! `t g gᵀ` to H changes neither `gᵀ adj(H) g` nor `gᵀHg − |g|² tr H`), so they are closed
+//! forms of the last evaluation of the 1-D surface solve — no extra evaluation.
+//! [`CurvatureRadius::Skip`] (a contact law without a radius, Hooke) returns NaN radii and
+//! lets each 1-D solve accept a Newton step whose second-order remainder `½ Φ'' δ²` is below
+//! `tol/10` without evaluating its end point.
 
 #![allow(clippy::needless_range_loop)] // small fixed-size matrix loops
 
