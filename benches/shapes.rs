@@ -29,7 +29,8 @@
 //! diameter (the skin); each pair is timed warm (from the same packing one step earlier, every
 //! body shifted by 0.1 % of the size and turned by 1 mrad), the way a time step sees it.
 //! The table says how the pairs split between the bounding-sphere pre-check, the box
-//! pre-check, "separated" after the solve, and contacts.
+//! pre-check, the warm-start separating plane (`SqStatus::SeparatedWarm`), "separated" after
+//! the solve, and contacts.
 //!
 //! Times are ns per pair, single thread, measured as this thread's CPU time
 //! (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on Linux, so the time the bench is descheduled by
@@ -493,15 +494,16 @@ fn main() {
             }
         }
         let m = pairs.len();
-        let mut counts = [0u64; 4];
+        let mut counts = [0u64; 5];
         for (pa, pb, w) in &pairs {
             let o = sq_pair(s, pa, s, pb, *w, &p);
             let d = (pb.position - pa.position).norm();
             let k = match o.status {
                 SqStatus::SeparatedPrecheck if d >= 2.0 * s.bounding_radius() => 0,
                 SqStatus::SeparatedPrecheck => 1,
-                SqStatus::Separated | SqStatus::NotConverged => 2,
-                SqStatus::Contact => 3,
+                SqStatus::SeparatedWarm => 2,
+                SqStatus::Separated | SqStatus::NotConverged => 3,
+                SqStatus::Contact => 4,
             };
             counts[k] += 1;
         }
@@ -530,7 +532,7 @@ fn main() {
             k
         });
         mix_rows.push(format!(
-            "| {name} | {:.3} | {:.2} | {} | {:.1} | {:.2} | {} / {} / {} / {} | {} | {:.1} | {} |",
+            "| {name} | {:.3} | {:.2} | {} | {:.1} | {:.2} | {} / {} / {} / {} / {} | {} | {:.1} | {} |",
             phi,
             2.0 * m as f64 / npack as f64,
             t_mix.cell(),
@@ -540,6 +542,7 @@ fn main() {
             counts[1],
             counts[2],
             counts[3],
+            counts[4],
             m,
             2.0 * c_mix as f64 / npack as f64,
             format_args!(
@@ -565,7 +568,7 @@ fn print_mix(npack: usize, mix_rows: &[String]) {
         "## Packing mix: warm neighbour-list pairs ({npack} bodies, periodic, skin 10 % of the bounding diameter)"
     );
     println!();
-    println!("| shape | solid fraction | neighbours / body | ns / pair | × sphere pair | same list as spheres, ns / pair | bounding sphere / box / solve: separated / contact | pairs | contacts / body | packing |");
+    println!("| shape | solid fraction | neighbours / body | ns / pair | × sphere pair | same list as spheres, ns / pair | bounding sphere / box / warm plane / solve: separated / contact | pairs | contacts / body | packing |");
     println!("|---|---:|---:|---:|---:|---:|---|---:|---:|---|");
     for r in mix_rows {
         println!("{r}");

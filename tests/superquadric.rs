@@ -1012,3 +1012,51 @@ fn robustness_scan() {
         );
     }
 }
+
+#[test]
+fn warm_plane_separation_is_never_wrong() {
+    // `SqStatus::SeparatedWarm` (a separating plane from the gradients at the warm point, no
+    // solve) is returned only for pairs that the old solver finds apart, with a level bound
+    // between 1 and the true level; and it does trigger for pairs a little apart.
+    let p = SqParams::default();
+    let shapes = [
+        Superquadric::new(1.0, 0.7, 0.5, 2.0, 2.0).unwrap(),
+        Superquadric::new(1.0, 0.8, 0.8, 4.0, 4.0).unwrap(),
+        Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap(),
+        Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+    ];
+    let mut rng = Rng::new(424_242);
+    let (mut plane, mut apart) = (0, 0);
+    for a in &shapes {
+        for b in &shapes {
+            for _ in 0..200 {
+                let (pa, pb) = random_pair(a, b, &mut rng);
+                // B moved away or towards A by up to 2 % of the size, turned by 10 mrad.
+                let u = (pb.position - pa.position).normalized().unwrap();
+                let now = pose(
+                    pb.position + u * rng.range(-0.02, 0.02),
+                    pb.orientation * Quat::from_axis_angle(V3::new(0.3, -0.4, 1.0), 1e-2),
+                );
+                let prev = sq_pair(a, &pa, b, &pb, None, &p);
+                let w = match prev.status {
+                    SqStatus::Contact | SqStatus::Separated => prev.warm,
+                    _ => continue,
+                };
+                let o = sq_pair(a, &pa, b, &now, Some(w), &p);
+                let old = sq_reference::old_sq_pair(a, &pa, b, &now, None, &p);
+                assert_ne!(old.status, SqStatus::NotConverged);
+                apart += (old.status != SqStatus::Contact) as u32;
+                if o.status == SqStatus::SeparatedWarm {
+                    plane += 1;
+                    assert!(old.contact.is_none(), "{o:?} vs {old:?}");
+                    assert!(o.level > 1.0 && o.level <= old.level * (1.0 + 1e-12));
+                    assert_eq!(o.warm, w);
+                } else {
+                    assert_eq!(o.contact.is_some(), old.contact.is_some(), "{o:?} {old:?}");
+                }
+            }
+        }
+    }
+    println!("{plane} of {apart} separated pairs decided by the warm plane");
+    assert!(plane > apart / 5, "{plane} of {apart}");
+}

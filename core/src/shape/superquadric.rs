@@ -928,6 +928,10 @@ pub enum SqStatus {
     SeparatedPrecheck,
     /// Apart: the solve converged with common level `s ≥ 1`.
     Separated,
+    /// Apart, proven without a solve by a separating plane from the gradients at the warm-start
+    /// point (see [`sq_pair`]); the warm data is passed on unchanged and `level` is a lower
+    /// bound (> 1) of the common level.
+    SeparatedWarm,
     /// In contact (converged).
     Contact,
     /// The solver did not converge within the cap (or hit a singular system, or the centres
@@ -963,7 +967,8 @@ pub struct SqOutcome {
     /// Whether a restart was needed: the warm start failed (then the cold start ran), or the
     /// cold start failed (then the support-point start ran, with 3× the iteration cap).
     pub restarted: bool,
-    /// Warm-start data for the next step (valid unless `SeparatedPrecheck`/`NotConverged`).
+    /// Warm-start data for the next step (valid unless `SeparatedPrecheck`/`NotConverged`;
+    /// for `SeparatedWarm` the warm start that was passed in).
     pub warm: Warm,
     /// Common gauge level `s` at the midway point (< 1 in contact).
     pub level: f64,
@@ -1287,8 +1292,56 @@ fn quadratic_guess(phi: f64, gd: f64, hd: f64) -> f64 {
     2.0 * r / (gd + math::sqrt(gd * gd + 2.0 * hd * r))
 }
 
+/// Largest `v·y` over the ball `|y| ≤ rr` cut by the half-space `e·y ≤ h` (`v`, `e` unit,
+/// `h > 0`): the ball's support `rr` if that point is in the half-space, else the maximum on
+/// the cutting disc, `h cos θ + sin θ √(rr² − h²)`.
+#[inline]
+fn ball_cut_support(v: V3, e: V3, h: f64, rr: f64) -> f64 {
+    let ct = v.dot(e);
+    if rr * ct <= h {
+        rr
+    } else {
+        let st = math::sqrt(math::max(1.0 - ct * ct, 0.0));
+        h * ct + st * math::sqrt(math::max(rr * rr - h * h, 0.0))
+    }
+}
+
+/// Separation test at the warm-start point (A's frame, A at the origin, B at `c`). For a gauge
+/// Φ with unit body K, `∇Φ(x)·y ≤ Φ(y)` for every `y` (convexity and `∇Φ(x)·x = Φ(x)`), so
+/// K lies in the half-space `∇Φ(x)·y ≤ 1` for **any** x: A ⊂ {g_A·y ≤ 1} ∩ ball(0, r_A),
+/// B ⊂ {g_B·(y − c) ≤ 1} ∩ ball(c, r_B). Along the unit normal of either plane (`ĝ_A`, `−ĝ_B`)
+/// the extents of these two sets are closed forms ([`ball_cut_support`]); if they do not meet,
+/// the bodies are apart, and since both sets scale about their centres, so are the bodies
+/// scaled by any `s < d·c/(extents)`: returns that lower bound of the common level. Costs
+/// nothing extra when it fails: the two evaluations are the warm Newton's first ones.
+fn warm_plane_separation(ea: &Side, eb: &Side, c: V3, ra: f64, rb: f64) -> Option<f64> {
+    let (na, nb) = (ea.g.norm(), eb.g.norm());
+    if !(na > 0.0 && nb > 0.0 && na.is_finite() && nb.is_finite()) {
+        return None;
+    }
+    let (ua, ub) = (ea.g * (1.0 / na), eb.g * (1.0 / nb));
+    let (ha, hb) = (1.0 / na, 1.0 / nb);
+    let mut best = 0.0;
+    for d in [ua, -ub] {
+        let gap = d.dot(c);
+        // A's extent along d, B's along −d (about their centres).
+        let ext = ball_cut_support(d, ua, ha, ra) + ball_cut_support(-d, ub, hb, rb);
+        if ext > 0.0 && gap > ext * (1.0 + 1e-12) {
+            best = math::max(best, gap / ext);
+        }
+    }
+    if best > 1.0 {
+        Some(best)
+    } else {
+        None
+    }
+}
+
 /// Contact detection between superquadric `a` at `pa` and `b` at `pb` (see the module docs).
-/// `warm`: the previous step's midway point and multiplier, if any.
+/// `warm`: the previous step's midway point and multiplier, if any. With a warm start, the
+/// pair is first tested for a separating plane built from the gradients at the warm point
+/// (`SqStatus::SeparatedWarm`, no solve); otherwise the warm Newton starts from the same two
+/// evaluations.
 pub fn sq_pair(
     a: &Superquadric,
     pa: &Pose,
@@ -1346,8 +1399,11 @@ pub fn sq_pair(
     if let Some(w) = warm {
         if w.x0_a.is_finite() && w.lambda > 0.0 && w.lambda.is_finite() {
             let x = w.x0_a;
-            let (s, it) =
-                midway_newton(&pr, x, w.lambda, pr.ev_a(x), pr.ev_b(x), len, p, p.max_iter);
+            let (ea, eb) = (pr.ev_a(x), pr.ev_b(x));
+            if let Some(lb) = warm_plane_separation(&ea, &eb, c, ra, rb) {
+                return none(SqStatus::SeparatedWarm, 0, w, lb);
+            }
+            let (s, it) = midway_newton(&pr, x, w.lambda, ea, eb, len, p, p.max_iter);
             iters += it;
             sol = s;
             restarted = sol.is_none();
