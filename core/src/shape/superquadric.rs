@@ -53,7 +53,12 @@
 //! search are evaluated with the factored Hessian, so the converged point costs no Hessian
 //! assembly. Starts, in order: the previous step's `(X₀, λ)` (warm, kept as
 //! [`Warm::x0_a`], relative to A's centre in A's body frame, so a common motion of the pair
-//! does not spoil it); the point on the
+//! does not spoil it) — first tested for a separating plane: for a gauge, `∇Φ(x)·y ≤ Φ(y)`
+//! for all `y`, so the body lies in the half-space `∇Φ(x)·y ≤ 1` for *any* x; the two
+//! gradient planes at the warm point, cut by the bounding balls, have closed-form extents
+//! along either normal, and if those do not meet the pair is apart
+//! ([`SqStatus::SeparatedWarm`], no solve; most separated pairs of a packing end here) —
+//! then the point on the
 //! centre line where both gauges are equal (cold, exact for spheres); if that fails, a globally
 //! convergent pre-solve — Newton with Armijo line search on the convex `Φ_A⁸ + Φ_B⁸`, whose
 //! minimiser already has opposite gradients — followed by the midway Newton; last, the midpoint
