@@ -11,8 +11,9 @@
 //! `TSUBU_BENCH_REPEAT` (timed passes per case, default 21; the median is reported with the
 //! min–max of the passes), `TSUBU_BENCH_TOL` (superquadric solver tolerance, default
 //! `SqParams::default().tol`), `TSUBU_BENCH_PACK` (particles per packing, default 256),
-//! `TSUBU_BENCH_PHI` (packing solid fraction, default 0.55; a packing of fewer than 2 bodies skips the
-//! mix), `TSUBU_BENCH_ONLY` (run only the superquadric shapes whose name contains it).
+//! `TSUBU_BENCH_PHI` (packing solid fraction, default 0.55; a packing of fewer than 2 bodies
+//! skips the mix), `TSUBU_BENCH_ONLY` (run only the superquadric shapes whose name contains
+//! it). A full run takes about half a minute.
 //!
 //! **Contact cases.** Every configuration is a pair *in contact*: for random orientations and
 //! a random direction `u` the touching distance `d_t` along `u` is found (one solve at any
@@ -24,7 +25,8 @@
 //! **Packing mix.** `TSUBU_BENCH_PACK` bodies of one shape, random orientations, in a periodic
 //! cube at solid fraction `TSUBU_BENCH_PHI`: random positions at a fiftieth of it, then
 //! compressed in 2 % steps, each followed by push-apart sweeps (every overlapping pair moved
-//! apart along its contact normal) until the largest overlap is below 0.5 % of the size. The
+//! apart along its contact normal) until the largest overlap is below 0.5 % of the size, at
+//! most 400 sweeps per step (the last column gives the sweeps and the final overlap). The
 //! neighbour list holds every pair whose bounding spheres are closer than 10 % of the bounding
 //! diameter (the skin); each pair is timed warm (from the same packing one step earlier, every
 //! body shifted by 0.1 % of the size and turned by 1 mrad), the way a time step sees it.
