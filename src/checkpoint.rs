@@ -5,7 +5,11 @@
 //! 1. a header object: `{"format":"tsubu-checkpoint","format_version":1,"tsubu_version":"0.1.0",
 //!    "step":..,"time":..,"particles":..,"body_bytes":..,"body_fnv1a":"<16 hex>",
 //!    "state_hash":"<16 hex>"}`;
-//! 2. the world, as serialised by `tsubu_core` (`serde` feature), exactly `body_bytes` bytes.
+//! 2. the world, as serialised by `tsubu_core` (`serde` feature), exactly `body_bytes` bytes;
+//! 3. only for a run with a `[fluid]`: the fluid's state ([`FluidRunState`]: the coupler's
+//!    solver, void-fraction and exchange state, counters and output totals) as JSON, exactly
+//!    `fluid_bytes` bytes with checksum `fluid_fnv1a` (both header fields are absent without a
+//!    fluid, so dry checkpoints are unchanged).
 //!
 //! Reading checks, in order: the header (format, format version, tsubu version — a checkpoint is
 //! only read by the version that wrote it), the body's length (truncation) and checksum
@@ -13,6 +17,7 @@
 //! world's state hash equals the one recorded. Every failure is a [`CheckpointError`], never a
 //! panic. A restored world continues bit for bit as the original would have.
 
+use crate::fluid_scene::FluidRunState;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -122,6 +127,10 @@ struct Header {
     body_bytes: u64,
     body_fnv1a: String,
     state_hash: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fluid_bytes: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fluid_fnv1a: Option<String>,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -161,9 +170,24 @@ fn check_representable(world: &World) -> Result<(), CheckpointError> {
 
 /// Serialise `world` to checkpoint text.
 pub fn to_string(world: &World) -> Result<String, CheckpointError> {
+    to_string_with(world, None)
+}
+
+/// Serialise `world` and, for a coupled run, its fluid state to checkpoint text.
+pub fn to_string_with(
+    world: &World,
+    fluid: Option<&FluidRunState>,
+) -> Result<String, CheckpointError> {
     check_representable(world)?;
     let body = serde_json::to_string(world)
         .map_err(|e| CheckpointError::Unrepresentable(e.to_string()))?;
+    let fluid = match fluid {
+        Some(f) => Some(
+            serde_json::to_string(f)
+                .map_err(|e| CheckpointError::Unrepresentable(format!("the fluid state: {e}")))?,
+        ),
+        None => None,
+    };
     let header = Header {
         format: FORMAT.into(),
         format_version: FORMAT_VERSION,
@@ -174,12 +198,20 @@ pub fn to_string(world: &World) -> Result<String, CheckpointError> {
         body_bytes: body.len() as u64,
         body_fnv1a: format!("{:016x}", fnv(body.as_bytes())),
         state_hash: format!("{:016x}", world.state_hash()),
+        fluid_bytes: fluid.as_ref().map(|f| f.len() as u64),
+        fluid_fnv1a: fluid
+            .as_ref()
+            .map(|f| format!("{:016x}", fnv(f.as_bytes()))),
     };
     let mut s = serde_json::to_string(&header)
         .map_err(|e| CheckpointError::Unrepresentable(e.to_string()))?;
     s.push('\n');
     s.push_str(&body);
     s.push('\n');
+    if let Some(f) = fluid {
+        s.push_str(&f);
+        s.push('\n');
+    }
     Ok(s)
 }
 
@@ -189,8 +221,14 @@ pub fn from_str(text: &str) -> Result<World, CheckpointError> {
 }
 
 /// Restore a world from checkpoint bytes (need not be valid UTF-8: that is reported, not
-/// panicked on).
+/// panicked on). A fluid state in the checkpoint is checked and dropped; use
+/// [`from_bytes_with`] to get it.
 pub fn from_bytes(bytes: &[u8]) -> Result<World, CheckpointError> {
+    from_bytes_with(bytes).map(|(w, _)| w)
+}
+
+/// Restore a world and, where the checkpoint holds one (a run with a `[fluid]`), its fluid state.
+pub fn from_bytes_with(bytes: &[u8]) -> Result<(World, Option<FluidRunState>), CheckpointError> {
     let nl = bytes.iter().position(|&b| b == b'\n').ok_or_else(|| {
         if bytes.is_empty() {
             CheckpointError::NotACheckpoint("the file is empty".into())
@@ -230,11 +268,38 @@ pub fn from_bytes(bytes: &[u8]) -> Result<World, CheckpointError> {
     }
     let header: Header = serde_json::from_value(loose)
         .map_err(|e| CheckpointError::NotACheckpoint(format!("line 1: malformed header ({e})")))?;
-    let mut body = &bytes[nl + 1..];
-    if body.last() == Some(&b'\n') {
-        body = &body[..body.len() - 1];
+    let mut rest = &bytes[nl + 1..];
+    if rest.last() == Some(&b'\n') {
+        rest = &rest[..rest.len() - 1];
     }
-    if body.len() as u64 != header.body_bytes {
+    // With a fluid: body, end of line, fluid state (line 3).
+    let (body, fluid) = match (header.fluid_bytes, &header.fluid_fnv1a) {
+        (None, None) => (rest, None),
+        (Some(fb), Some(sum)) => {
+            let expected = header.body_bytes.saturating_add(1).saturating_add(fb);
+            if rest.len() as u64 != expected {
+                return Err(CheckpointError::Truncated {
+                    expected,
+                    found: rest.len() as u64,
+                });
+            }
+            let b = header.body_bytes as usize;
+            if rest[b] != b'\n' {
+                return Err(CheckpointError::Corrupted(format!(
+                    "line 2 (the body) does not end after the header's body_bytes = {b} bytes"
+                )));
+            }
+            (&rest[..b], Some((&rest[b + 1..], sum.clone())))
+        }
+        _ => {
+            return Err(CheckpointError::NotACheckpoint(
+                "line 1: the header has only one of fluid_bytes and fluid_fnv1a (a checkpoint \
+                 of a run with a fluid has both, one without has neither)"
+                    .into(),
+            ))
+        }
+    };
+    if fluid.is_none() && body.len() as u64 != header.body_bytes {
         return Err(CheckpointError::Truncated {
             expected: header.body_bytes,
             found: body.len() as u64,
@@ -281,14 +346,42 @@ pub fn from_bytes(bytes: &[u8]) -> Result<World, CheckpointError> {
             world.len()
         )));
     }
-    Ok(world)
+    let fluid = match fluid {
+        None => None,
+        Some((text, want)) => {
+            let sum = format!("{:016x}", fnv(text));
+            if sum != want {
+                return Err(CheckpointError::Corrupted(format!(
+                    "line 3 (the fluid state): its checksum {sum} does not match the header's \
+                     fluid_fnv1a {want}"
+                )));
+            }
+            let f: FluidRunState = serde_json::from_slice(text).map_err(|e| {
+                CheckpointError::Body(format!(
+                    "line 3 (the fluid state), column {}: {e}",
+                    e.column()
+                ))
+            })?;
+            Some(f)
+        }
+    };
+    Ok((world, fluid))
 }
 
 /// Write a checkpoint file (written to a temporary name first, then renamed, so an interrupted
 /// write never leaves a half file under the final name).
 pub fn save(world: &World, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    save_with(world, None, path)
+}
+
+/// [`save`] with the fluid state of a coupled run.
+pub fn save_with(
+    world: &World,
+    fluid: Option<&FluidRunState>,
+    path: impl AsRef<Path>,
+) -> Result<(), CheckpointError> {
     let path = path.as_ref();
-    let text = to_string(world)?;
+    let text = to_string_with(world, fluid)?;
     let io = |e| CheckpointError::Io {
         path: path.display().to_string(),
         source: e,
@@ -302,12 +395,19 @@ pub fn save(world: &World, path: impl AsRef<Path>) -> Result<(), CheckpointError
 
 /// Read a checkpoint file.
 pub fn load(path: impl AsRef<Path>) -> Result<World, CheckpointError> {
+    load_with(path).map(|(w, _)| w)
+}
+
+/// Read a checkpoint file with its fluid state, if it holds one.
+pub fn load_with(
+    path: impl AsRef<Path>,
+) -> Result<(World, Option<FluidRunState>), CheckpointError> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
         path: path.display().to_string(),
         source: e,
     })?;
-    from_bytes(&bytes).map_err(|e| CheckpointError::InFile {
+    from_bytes_with(&bytes).map_err(|e| CheckpointError::InFile {
         path: path.display().to_string(),
         error: Box::new(e),
     })

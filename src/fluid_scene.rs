@@ -9,13 +9,15 @@
 //! docs/SCENES.md, *`[fluid]`*.
 
 use crate::scene::SceneError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::ops::Range;
 use std::path::Path;
 use toml::Spanned;
-use tsubu_core::fluid::couple::{CoupledFluid, Coupler, CouplingConfig, NavierStokes};
+use tsubu_core::fluid::couple::{
+    CoupledFluid, Coupler, CouplerState, CouplingConfig, NavierStokes,
+};
 use tsubu_core::fluid::drag::DragLaw;
 use tsubu_core::fluid::exchange::{FluidProps, ForceModels, PressureRef};
 use tsubu_core::fluid::interp::InterpMode;
@@ -448,6 +450,17 @@ impl FluidSpec {
     }
 }
 
+/// What a checkpoint holds of a [`FluidRun`] (src/checkpoint.rs): the coupler's state and the
+/// running totals of the output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidRunState {
+    pub coupler: CouplerState,
+    pub net_inflow: f64,
+    pub volume0: f64,
+    pub last_fluid_steps: u64,
+}
+
 /// A world's fluid while it runs: the coupler, the output state and the running totals.
 pub struct FluidRun {
     pub coupler: Coupler<NavierStokes>,
@@ -476,6 +489,46 @@ impl FluidRun {
         };
         r.volume0 = r.fluid_volume();
         Ok(r)
+    }
+
+    /// The state to checkpoint (see [`FluidRunState`]).
+    pub fn save_state(&self) -> FluidRunState {
+        FluidRunState {
+            coupler: self.coupler.save_state(),
+            net_inflow: self.net_inflow,
+            volume0: self.volume0,
+            last_fluid_steps: self.last_fluid_steps,
+        }
+    }
+
+    /// Continue from a checkpointed state: `self` must be the `FluidRun` created for the world
+    /// restored from the same checkpoint ([`FluidRun::new`] with the same scene). Errors: the
+    /// coupler's (`Coupler::restore_state`), a coupler step count other than the world's, or
+    /// non-finite totals; on error nothing changes.
+    pub fn restore_state(
+        &mut self,
+        s: &FluidRunState,
+        world: &World,
+    ) -> Result<(), tsubu_core::Error> {
+        if !(s.net_inflow.is_finite() && s.volume0.is_finite()) {
+            return Err(tsubu_core::Error::NonFinite {
+                field: "checkpointed fluid totals (net_inflow, volume0)",
+                id: None,
+            });
+        }
+        if s.coupler.steps != world.step_count() {
+            return Err(tsubu_core::Error::InvalidParameter {
+                what: "checkpointed fluid: coupler steps (DEM steps taken through the \
+                       coupler; must be the world's step count)",
+                value: s.coupler.steps as f64,
+                valid: "the world's step count",
+            });
+        }
+        self.coupler.restore_state(&s.coupler)?;
+        self.net_inflow = s.net_inflow;
+        self.volume0 = s.volume0;
+        self.last_fluid_steps = s.last_fluid_steps;
+        Ok(())
     }
 
     /// The fluid volume Σ ε V in the box, m³ (ε of the solver's present state).

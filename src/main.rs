@@ -189,13 +189,14 @@ fn cmd_run(a: &Args) -> Result<(), tsubu::Error> {
     opts.steps = a.steps;
     opts.progress = !a.quiet;
     opts.checkpoint = a.checkpoint.clone();
-    let world = match &a.resume {
+    let (world, fluid) = match &a.resume {
         Some(p) => {
-            let w = checkpoint::load(p)?;
+            let (w, f) = checkpoint::load_with(p)?;
             run::check_resume(&scene, &w)?;
-            w
+            run::check_resume_fluid(&scene, &w, f.as_ref())?;
+            (w, f)
         }
-        None => scene.build()?,
+        None => (scene.build()?, None),
     };
     if !a.quiet {
         println!(
@@ -216,7 +217,7 @@ fn cmd_run(a: &Args) -> Result<(), tsubu::Error> {
             world.step_count()
         );
     }
-    let r = run::run_world(&scene, world, &opts)?;
+    let r = run::run_world_with(&scene, world, fluid, &opts)?;
     if !a.quiet {
         let s = &r.summary;
         println!(

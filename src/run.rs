@@ -2,6 +2,7 @@
 
 use crate::checkpoint;
 use crate::error::{io, Error};
+use crate::fluid_scene::FluidRunState;
 use crate::output::{
     self, CriticalReport, EnergyReport, FilesReport, RemovedReport, Series, Summary, WallReport,
 };
@@ -94,17 +95,59 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, Error> {
 /// called inside `ThreadPool::install`), so that each parallel stage of a step starts without
 /// a hand-over from a thread outside the pool.
 pub fn run_world(scene: &Scene, world: World, opts: &RunOptions) -> Result<RunReport, Error> {
+    run_world_with(scene, world, None, opts)
+}
+
+/// [`run_world`] for a world restored from a checkpoint together with its fluid state
+/// (`checkpoint::load_with`): a scene with a `[fluid]` continues from `fluid` bit for bit. A
+/// scene with a `[fluid]` resumed at a step other than 0 needs the fluid state, and a fluid
+/// state needs a scene with a `[fluid]` (both are errors naming what is valid).
+pub fn run_world_with(
+    scene: &Scene,
+    world: World,
+    fluid: Option<FluidRunState>,
+    opts: &RunOptions,
+) -> Result<RunReport, Error> {
+    check_resume_fluid(scene, &world, fluid.as_ref())?;
     #[cfg(feature = "rayon")]
     {
-        rayon::scope(|_| run_world_here(scene, world, opts))
+        rayon::scope(|_| run_world_here(scene, world, fluid, opts))
     }
     #[cfg(not(feature = "rayon"))]
     {
-        run_world_here(scene, world, opts)
+        run_world_here(scene, world, fluid, opts)
     }
 }
 
-fn run_world_here(scene: &Scene, mut world: World, opts: &RunOptions) -> Result<RunReport, Error> {
+/// Check that a checkpoint's fluid state (or its absence) fits the scene it is resumed with.
+pub fn check_resume_fluid(
+    scene: &Scene,
+    world: &World,
+    fluid: Option<&FluidRunState>,
+) -> Result<(), Error> {
+    match (&scene.fluid, fluid) {
+        (Some(_), None) if world.step_count() > 0 => Err(Error::Other(format!(
+            "scene `{}` has a [fluid] but the checkpoint (step {}) holds no fluid state, so the \
+             run cannot continue as it would have (valid: a checkpoint written by `tsubu run \
+             --checkpoint` of this scene, which holds the fluid state on line 3)",
+            scene.name,
+            world.step_count()
+        ))),
+        (None, Some(_)) => Err(Error::Other(format!(
+            "the checkpoint holds a fluid state but scene `{}` has no [fluid] (valid: resume \
+             with the scene the checkpoint was written from)",
+            scene.name
+        ))),
+        _ => Ok(()),
+    }
+}
+
+fn run_world_here(
+    scene: &Scene,
+    mut world: World,
+    fluid_state: Option<FluidRunState>,
+    opts: &RunOptions,
+) -> Result<RunReport, Error> {
     let t_all = Instant::now();
     let first_step = world.step_count();
     let steps = opts
@@ -164,14 +207,19 @@ fn run_world_here(scene: &Scene, mut world: World, opts: &RunOptions) -> Result<
     // With a [fluid] the steps go through the coupler (src/fluid_scene.rs), which also writes
     // `fluid_<step>.vtk` with each snapshot and a `bed.csv` row with each series row.
     let mut fluid = match &scene.fluid {
-        Some(spec) => Some(
-            crate::fluid_scene::FluidRun::new(spec, &world).map_err(|e| Error::Step {
+        Some(spec) => {
+            let step_err = |e| Error::Step {
                 scene: scene.name.clone(),
                 step: world.step_count() + 1,
                 time: world.time(),
                 source: Box::new(e),
-            })?,
-        ),
+            };
+            let mut f = crate::fluid_scene::FluidRun::new(spec, &world).map_err(step_err)?;
+            if let Some(st) = &fluid_state {
+                f.restore_state(st, &world).map_err(step_err)?;
+            }
+            Some(f)
+        }
         None => None,
     };
     let fluid_out = |f: &mut Option<crate::fluid_scene::FluidRun>,
@@ -261,13 +309,14 @@ fn run_world_here(scene: &Scene, mut world: World, opts: &RunOptions) -> Result<
     }
 
     let mut ckpt = None;
+    let fluid_state = fluid.as_ref().map(|f| f.save_state());
     if files && out.checkpoint {
         let p = dir.join("checkpoint.json");
-        checkpoint::save(&world, &p)?;
+        checkpoint::save_with(&world, fluid_state.as_ref(), &p)?;
         ckpt = Some(p.display().to_string());
     }
     if let Some(p) = &opts.checkpoint {
-        checkpoint::save(&world, p)?;
+        checkpoint::save_with(&world, fluid_state.as_ref(), p)?;
         ckpt = Some(p.display().to_string());
     }
 

@@ -17,11 +17,13 @@
 //! separate buoyancy — the coupler checks this). [`PlugFlow`] is a steady one-dimensional reference fluid for
 //! laterally uniform beds (packed and fluidised beds with a uniform inflow).
 
-use super::exchange::{Exchange, FluidFields, FluidProps, ForceModels, Particles, PressureRef};
+use super::exchange::{
+    Exchange, ExchangeState, FluidFields, FluidProps, ForceModels, Particles, PressureRef,
+};
 use super::grid::Grid;
 use super::interp::{check_len, InterpMode};
-use super::solver::{FluidInput, FluidSolver, StepStats};
-use super::voidfrac::{VoidConfig, VoidFraction, VoidReport};
+use super::solver::{FluidInput, FluidSolver, SolverState, StepStats};
+use super::voidfrac::{VoidConfig, VoidFraction, VoidReport, VoidState};
 use crate::error::{Error, Result};
 use crate::vec3::V3;
 use crate::World;
@@ -188,6 +190,25 @@ impl CoupledFluid for NavierStokes {
     fn grad_p_cell(&self) -> &[V3] {
         self.solver.grad_p_cell()
     }
+}
+
+/// Everything a [`Coupler<NavierStokes>`] carries from one DEM step to the next (for
+/// checkpoints: a coupler created anew for the restored world and given this state continues
+/// bit for bit as the original): the solver state, the void-fraction weights of the last
+/// computation (the forces between fluid steps use them), the exchange's virtual-mass history,
+/// the step counters, the list-build count the weights belong to and the last fluid step's
+/// statistics.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct CouplerState {
+    pub solver: SolverState,
+    pub void: VoidState,
+    pub exchange: ExchangeState,
+    pub steps: u64,
+    pub fluid_steps: u64,
+    pub weights_builds: u64,
+    pub weights_len: u64,
+    pub last_stats: Option<StepStats>,
 }
 
 /// Coupling settings (scene choices).
@@ -384,6 +405,45 @@ impl<F: CoupledFluid> Coupler<F> {
         for _ in 0..n {
             self.step(world)?;
         }
+        Ok(())
+    }
+}
+
+impl Coupler<NavierStokes> {
+    /// A copy of the state (see [`CouplerState`]).
+    pub fn save_state(&self) -> CouplerState {
+        CouplerState {
+            solver: self.fluid.solver.save_state(),
+            void: self.vf.save_state(),
+            exchange: self.ex.save_state(),
+            steps: self.steps,
+            fluid_steps: self.fluid_steps,
+            weights_builds: self.weights_builds,
+            weights_len: self.weights_len as u64,
+            last_stats: self.last_stats,
+        }
+    }
+
+    /// Restore a state saved by [`Coupler::save_state`] into a coupler created with the same
+    /// fluid and coupling settings (for the world restored from the same checkpoint). The
+    /// solver, void-fraction and exchange states are checked as their `restore_state` say; on
+    /// error the coupler is unchanged.
+    pub fn restore_state(&mut self, s: &CouplerState) -> Result<()> {
+        let mut solver = self.fluid.solver.clone();
+        solver.restore_state(&s.solver)?;
+        let mut vf = self.vf.clone();
+        vf.restore_state(&s.void)?;
+        let mut ex = self.ex.clone();
+        ex.restore_state(&s.exchange)?;
+        self.fluid.solver = solver;
+        self.fluid.refresh();
+        self.vf = vf;
+        self.ex = ex;
+        self.steps = s.steps;
+        self.fluid_steps = s.fluid_steps;
+        self.weights_builds = s.weights_builds;
+        self.weights_len = usize::try_from(s.weights_len).unwrap_or(usize::MAX);
+        self.last_stats = s.last_stats;
         Ok(())
     }
 }

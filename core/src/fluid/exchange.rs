@@ -167,6 +167,17 @@ impl<'a> Particles<'a> {
     }
 }
 
+/// The history an [`Exchange`] carries from one call to the next (for checkpoints): the
+/// virtual-mass lagged fluid and particle velocities per particle id (empty without virtual
+/// mass). Everything else is recomputed by every call before it is read.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ExchangeState {
+    pub vm_u: Vec<V3>,
+    pub vm_v: Vec<V3>,
+    pub vm_set: Vec<bool>,
+}
+
 /// Particle fluid forces and cell momentum sources, fixed capacity.
 #[derive(Clone, Debug)]
 pub struct Exchange {
@@ -239,6 +250,51 @@ impl Exchange {
             ksl: vec![0.0; cells],
             f_exp: vec![V3::ZERO; cells],
         })
+    }
+
+    /// A copy of the carried history (see [`ExchangeState`]).
+    pub fn save_state(&self) -> ExchangeState {
+        ExchangeState {
+            vm_u: self.vm_u.clone(),
+            vm_v: self.vm_v.clone(),
+            vm_set: self.vm_set.clone(),
+        }
+    }
+
+    /// Restore a history saved by [`Exchange::save_state`] of an exchange with the same
+    /// settings and id bound. Errors: lengths (`FieldLength`), non-finite velocities
+    /// (`NonFinite`); on error nothing changes.
+    pub fn restore_state(&mut self, s: &ExchangeState) -> Result<()> {
+        let nid = self.vm_set.len();
+        for (field, len) in [
+            (
+                "exchange state: virtual-mass fluid velocities",
+                s.vm_u.len(),
+            ),
+            (
+                "exchange state: virtual-mass particle velocities",
+                s.vm_v.len(),
+            ),
+            ("exchange state: virtual-mass flags", s.vm_set.len()),
+        ] {
+            if len != nid {
+                return Err(Error::FieldLength {
+                    field,
+                    len: len as u64,
+                    expected: nid as u64,
+                });
+            }
+        }
+        if !s.vm_u.iter().chain(&s.vm_v).all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                field: "exchange state: virtual-mass history",
+                id: None,
+            });
+        }
+        self.vm_u.copy_from_slice(&s.vm_u);
+        self.vm_v.copy_from_slice(&s.vm_v);
+        self.vm_set.copy_from_slice(&s.vm_set);
+        Ok(())
     }
 
     pub fn models(&self) -> &ForceModels {

@@ -28,4 +28,6 @@ pub mod voidfrac;
 pub use bc::{Bc, Boundaries};
 pub use grid::Grid;
 pub use linear::Preconditioner;
-pub use solver::{Advection, FluidConfig, FluidInput, FluidSolver, PressureSolver, StepStats};
+pub use solver::{
+    Advection, FluidConfig, FluidInput, FluidSolver, PressureSolver, SolverState, StepStats,
+};

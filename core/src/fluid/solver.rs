@@ -190,6 +190,7 @@ pub struct FluidInput<'a> {
 
 /// What one step did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct StepStats {
     /// CG iterations of the pressure solve.
     pub pressure_iterations: u32,
@@ -209,6 +210,24 @@ pub struct StepStats {
     /// that an incompressible fluid in a closed box cannot take; it is removed (spread evenly
     /// over the cells) before the pressure solve. 0 with an outlet.
     pub closed_defect: f64,
+}
+
+/// The persistent state of a [`FluidSolver`] (what a checkpoint must hold for a resumed run to
+/// continue bit for bit): face velocities and fluxes, the void fraction `ε^n`, the pressure (the
+/// warm start of the next solve), the cell outputs, the solid mask, time and step count. The
+/// scratch buffers are not part of it (every step overwrites them before reading).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SolverState {
+    pub u: [Vec<f64>; 3],
+    pub flux: [Vec<f64>; 3],
+    pub eps: Vec<f64>,
+    pub p: Vec<f64>,
+    pub u_cell: Vec<V3>,
+    pub grad_p: Vec<V3>,
+    pub solid: Vec<bool>,
+    pub time: f64,
+    pub steps: u64,
 }
 
 /// The fluid solver: state (face velocities, pressure, previous void fraction) and all scratch,
@@ -422,6 +441,86 @@ impl FluidSolver {
     /// Steps done.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// A copy of the persistent state (see [`SolverState`]).
+    pub fn save_state(&self) -> SolverState {
+        SolverState {
+            u: self.u.clone(),
+            flux: self.flux.clone(),
+            eps: self.eps_old.clone(),
+            p: self.p.clone(),
+            u_cell: self.u_cell.clone(),
+            grad_p: self.grad_p.clone(),
+            solid: self.solid.clone(),
+            time: self.time,
+            steps: self.steps,
+        }
+    }
+
+    /// Restore a state saved by [`FluidSolver::save_state`] of a solver with the same
+    /// configuration. Checked: every field's length (`FieldLength`), finite numbers
+    /// (`NonFinite`), `ε` in `(0, 1]` (`InvalidParameter`); on error the solver is unchanged.
+    pub fn restore_state(&mut self, s: &SolverState) -> Result<()> {
+        let cells = self.cfg.grid.cells();
+        let len = |field: &'static str, len: usize, expected: usize| -> Result<()> {
+            if len == expected {
+                Ok(())
+            } else {
+                Err(Error::FieldLength {
+                    field,
+                    len: len as u64,
+                    expected: expected as u64,
+                })
+            }
+        };
+        for a in 0..3 {
+            len(
+                "fluid state: face velocities",
+                s.u[a].len(),
+                self.u[a].len(),
+            )?;
+            len(
+                "fluid state: face fluxes",
+                s.flux[a].len(),
+                self.flux[a].len(),
+            )?;
+        }
+        len("fluid state: pressure", s.p.len(), cells)?;
+        len("fluid state: cell velocities", s.u_cell.len(), cells)?;
+        len("fluid state: pressure gradient", s.grad_p.len(), cells)?;
+        len("fluid state: solid mask", s.solid.len(), cells)?;
+        check_eps(&s.eps, cells)?;
+        let finite =
+            s.u.iter()
+                .chain(s.flux.iter())
+                .all(|v| v.iter().all(|x| x.is_finite()))
+                && s.p.iter().all(|x| x.is_finite())
+                && s.u_cell
+                    .iter()
+                    .chain(s.grad_p.iter())
+                    .all(|v| v.is_finite())
+                && s.time.is_finite();
+        if !finite {
+            return Err(Error::NonFinite {
+                field: "fluid state (velocity, flux, pressure or time)",
+                id: None,
+            });
+        }
+        if s.solid != self.solid {
+            self.set_solid(&s.solid)?;
+        }
+        for a in 0..3 {
+            self.u[a].copy_from_slice(&s.u[a]);
+            self.flux[a].copy_from_slice(&s.flux[a]);
+        }
+        self.eps_old.copy_from_slice(&s.eps);
+        self.p.copy_from_slice(&s.p);
+        self.u_cell.copy_from_slice(&s.u_cell);
+        self.grad_p.copy_from_slice(&s.grad_p);
+        self.time = s.time;
+        self.steps = s.steps;
+        Ok(())
     }
 
     /// Number of faces normal to axis `a` (`(n_a + 1)·n_b·n_c`).

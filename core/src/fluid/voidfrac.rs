@@ -83,6 +83,7 @@ impl Default for VoidConfig {
 
 /// What the last computation found.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct VoidReport {
     /// Cells whose raw void fraction was below `eps_min` and were clamped.
     pub clamped_cells: u32,
@@ -96,6 +97,20 @@ pub struct VoidReport {
 
 /// Number of points of the divided quadrature.
 pub const DIVIDED_POINTS: usize = 29;
+
+/// The state of a [`VoidFraction`] after a computation (for checkpoints): the per-particle
+/// entries of the particles of the last computation (`stride` slots each, `count` used), the
+/// solid volume and void fraction per cell, and the report.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct VoidState {
+    pub count: Vec<u32>,
+    pub cell: Vec<u32>,
+    pub weight: Vec<f64>,
+    pub solid: Vec<f64>,
+    pub eps: Vec<f64>,
+    pub report: VoidReport,
+}
 
 /// Void fraction of a grid, with fixed capacity for `max_particles`.
 #[derive(Clone, Debug)]
@@ -283,6 +298,87 @@ impl VoidFraction {
         let a = p * self.stride;
         let b = a + self.count[p] as usize;
         (&self.cell[a..b], &self.weight[a..b])
+    }
+
+    /// A copy of the state (see [`VoidState`]).
+    pub fn save_state(&self) -> VoidState {
+        let m = self.n * self.stride;
+        VoidState {
+            count: self.count[..self.n].to_vec(),
+            cell: self.cell[..m].to_vec(),
+            weight: self.weight[..m].to_vec(),
+            solid: self.solid.clone(),
+            eps: self.eps.clone(),
+            report: self.report,
+        }
+    }
+
+    /// Restore a state saved by [`VoidFraction::save_state`] of a field with the same grid and
+    /// settings. Checked: the particle count against the capacity (`Capacity`), the
+    /// lengths (`FieldLength`), each particle's entry count against the stride and each cell
+    /// index against the grid (`InvalidParameter`), finite numbers (`NonFinite`); on error the
+    /// field is unchanged.
+    pub fn restore_state(&mut self, s: &VoidState) -> Result<()> {
+        let n = s.count.len();
+        if n > self.cap {
+            return Err(Error::Capacity {
+                kind: crate::error::CapacityKind::Particles,
+                capacity: self.cap as u64,
+                needed: n as u64,
+            });
+        }
+        let m = n * self.stride;
+        let cells = self.grid.cells();
+        for (field, len, expected) in [
+            ("void fraction state: cell entries", s.cell.len(), m),
+            ("void fraction state: weights", s.weight.len(), m),
+            ("void fraction state: solid volume", s.solid.len(), cells),
+            ("void fraction state: void fraction", s.eps.len(), cells),
+        ] {
+            if len != expected {
+                return Err(Error::FieldLength {
+                    field,
+                    len: len as u64,
+                    expected: expected as u64,
+                });
+            }
+        }
+        if let Some(&c) = s.count.iter().find(|&&c| c as usize > self.stride) {
+            return Err(Error::InvalidParameter {
+                what: "void fraction state: entries of one particle",
+                value: c as f64,
+                valid: "<= the method's entries per particle (stride)",
+            });
+        }
+        if let Some(&c) = s.cell.iter().find(|&&c| c as usize >= cells) {
+            return Err(Error::InvalidParameter {
+                what: "void fraction state: cell index of an entry",
+                value: c as f64,
+                valid: "< the number of fluid cells",
+            });
+        }
+        let finite = s
+            .weight
+            .iter()
+            .chain(&s.solid)
+            .chain(&s.eps)
+            .all(|x| x.is_finite())
+            && s.report.min_raw.is_finite()
+            && s.report.solid_total.is_finite();
+        if !finite {
+            return Err(Error::NonFinite {
+                field: "void fraction state (weights, solid volume, void fraction or report)",
+                id: None,
+            });
+        }
+        self.count[..n].copy_from_slice(&s.count);
+        self.cell[..m].copy_from_slice(&s.cell);
+        self.weight[..m].copy_from_slice(&s.weight);
+        self.solid.copy_from_slice(&s.solid);
+        self.eps.copy_from_slice(&s.eps);
+        self.report = s.report;
+        self.n = n;
+        Ok(())
     }
 
     /// Compute weights, solid volume and void fraction for particles at `pos` with `radius`
