@@ -168,36 +168,132 @@ fn lacey_index_of_known_beds() {
     assert!(mix.lacey > 0.99 && mix.lacey < 1.02, "{}", mix.lacey);
 }
 
-#[test]
-fn reduced_bed_segregates_at_the_lower_velocity() {
-    // 0.8 m/s: between the Wen–Yu U_mf of the 1 mm (0.54 m/s) and the 2 mm spheres (1.06 m/s).
-    // 1.6 m/s: above both. 0.2 s from a loose mixed cloud.
-    let steps = 20_000;
-    let mut out = Vec::new();
-    for u in [0.8, 1.6] {
-        let scene = small_at(u);
-        let spec = scene.fluid.clone().unwrap();
-        let mut world = scene.build().unwrap();
-        let mut f = FluidRun::new(&spec, &world).unwrap();
-        for _ in 0..steps {
-            f.step(&mut world).unwrap();
+/// Time-averaged bed state of the reduced scene at inflow `u`: the means over the samples
+/// every 1000 steps (0.01 s) with `t >= t0` of a run of `steps` DEM steps.
+struct BedMeans {
+    lacey: f64,
+    top: f64,
+    bottom: f64,
+    bed_height: f64,
+    dp: f64,
+    weight: f64,
+    samples: u32,
+}
+
+fn bed_means(u: f64, steps: u64, t0: f64) -> BedMeans {
+    let scene = small_at(u);
+    let spec = scene.fluid.clone().unwrap();
+    let mut world = scene.build().unwrap();
+    let mut f = FluidRun::new(&spec, &world).unwrap();
+    let nl = spec.layers as usize;
+    let mut m = BedMeans {
+        lacey: 0.0,
+        top: 0.0,
+        bottom: 0.0,
+        bed_height: 0.0,
+        dp: 0.0,
+        weight: 0.0,
+        samples: 0,
+    };
+    for k in 1..=steps {
+        f.step(&mut world).unwrap();
+        if k % 1000 == 0 && world.time() >= t0 - 1e-9 {
+            let a = analyse(&world, 0.0, spec.layers);
+            assert!(a.lacey.is_finite(), "{a:?}");
+            m.lacey += a.lacey;
+            m.top += a.layer_small_fraction[nl - 1];
+            m.bottom += a.layer_small_fraction[0];
+            m.bed_height += a.bed_height;
+            m.dp += f.pressure_drop();
+            m.samples += 1;
         }
-        let a = analyse(&world, 0.0, spec.layers);
-        eprintln!("u = {u}: {a:?}, dp = {:.1} Pa", f.pressure_drop());
-        assert!(a.lacey.is_finite() && a.bed_height.is_finite());
-        out.push(a);
     }
-    let (lo, hi) = (&out[0], &out[1]);
-    let top = lo.layer_small_fraction[lo.layer_small_fraction.len() - 1];
-    let bottom = lo.layer_small_fraction[0];
-    // At the lower velocity the small spheres are richer at the top than at the bottom.
-    assert!(top > bottom + 0.05, "top {top} bottom {bottom}");
-    // The higher velocity fluidises the whole bed: it expands.
+    let n = m.samples as f64;
+    m.lacey /= n;
+    m.top /= n;
+    m.bottom /= n;
+    m.bed_height /= n;
+    m.dp /= n;
+    // Buoyant bed weight per distributor area (20 × 4 mm), Pa.
+    let vs: f64 = world
+        .radii()
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+        .sum();
+    m.weight = vs * (2500.0 - 1.205) * 9.81 / (0.02 * 0.004);
+    m
+}
+
+/// The segregation/mixing trend of the binary bed (seed §3.1, Feng & Yu 2004; issue 6) on the
+/// reduced scene (720 spheres, 1 mm + 2 mm at 50/50 by mass, 20 × 4 mm column, 4 × 1 × 16
+/// cells), 1 s from a loose mixed cloud, averaged over t ∈ [0.4, 1.0] s (61 samples; the
+/// first 0.4 s are the pour into the gas flow and the start-up: the low-velocity bed is still
+/// settling into its segregated state, M falls from 1.0 to ≈ 0.8 over that time).
+///
+/// Velocities, by the fluidisation state (the reduced column's walls carry part of the bed, so
+/// the absolute velocities of the full bed do not carry over): at 0.8 and 1.0 m/s this bed
+/// stays packed (pressure drop below the weight); 1.3 m/s (2.4 U_mf of the 1 mm, 1.2 U_mf of
+/// the 2 mm spheres, Wen–Yu) fluidises the small spheres and leaves the large ones barely
+/// moving (Feng & Yu's 1.4 m/s state: small rich at the top, large at the bottom); 2.0 m/s
+/// fluidises both (pressure drop near the bed weight, bed doubled in height: Feng & Yu's
+/// 1.6 m/s state). Measured (scene seed 11 / 12 / 13): at 1.3 m/s top-layer small fraction
+/// 0.962 / 0.940 / 0.947, bottom 0.212 / 0.198 / 0.227; M_avg(1.3) = 0.661 / 0.702 / 0.693,
+/// M_avg(2.0) = 0.952 / 0.970 / 0.856. A random mixture has M ≈ 1 and equal layers, so it
+/// fails every check below.
+#[test]
+fn reduced_bed_segregates_low_and_mixes_high() {
+    let (t0, steps) = (0.4, 100_000);
+    let (lo, hi) = std::thread::scope(|s| {
+        let a = s.spawn(|| bed_means(1.3, steps, t0));
+        let b = s.spawn(|| bed_means(2.0, steps, t0));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    eprintln!(
+        "1.3 m/s: M {:.3}, top {:.3}, bottom {:.3}, bed {:.1} mm, dp {:.0} Pa (weight {:.0}); \
+         2.0 m/s: M {:.3}, top {:.3}, bottom {:.3}, bed {:.1} mm, dp {:.0} Pa ({} samples)",
+        lo.lacey,
+        lo.top,
+        lo.bottom,
+        1e3 * lo.bed_height,
+        lo.dp,
+        lo.weight,
+        hi.lacey,
+        hi.top,
+        hi.bottom,
+        1e3 * hi.bed_height,
+        hi.dp,
+        hi.samples
+    );
+    assert_eq!(lo.samples, 61);
+    // Lower velocity: small spheres rich at the top, large at the bottom.
+    assert!(
+        lo.top - lo.bottom > 0.5,
+        "top {} bottom {}",
+        lo.top,
+        lo.bottom
+    );
+    assert!(lo.lacey < 0.8, "M(1.3) = {}", lo.lacey);
+    // Higher velocity: better mixed.
+    assert!(
+        hi.lacey > lo.lacey + 0.1,
+        "M(2.0) = {} vs M(1.3) = {}",
+        hi.lacey,
+        lo.lacey
+    );
+    // ... because the whole bed is fluidised: it expands and carries (nearly) its weight
+    // (the pressure drop between the bottom and top cell rows misses the lower half of the
+    // first row, ≈ 10 % of the bed).
     assert!(
         hi.bed_height > 1.5 * lo.bed_height,
         "{} vs {}",
         hi.bed_height,
         lo.bed_height
+    );
+    assert!(
+        hi.dp > 0.8 * hi.weight,
+        "dp {} vs weight {}",
+        hi.dp,
+        hi.weight
     );
 }
 
