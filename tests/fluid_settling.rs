@@ -174,3 +174,39 @@ fn virtual_mass_slows_the_start_not_the_terminal_velocity() {
         assert!((vt - fp).abs() / fp < 1e-6, "C_vm {cvm}: {vt} vs {fp}");
     }
 }
+
+#[path = "common/settling.rs"]
+mod settling;
+
+/// Two-way coupling (VALIDATION.md §3 terminal velocity; issue 6): the sphere settles in a
+/// 24 × 24 × 240 mm periodic box of water, 3 × 3 × 30 cells of 8 mm (ε ≈ 0.999 in the
+/// sphere's cell), the fluid feeling the drag. Checks: (1) the settling speed relative to the
+/// box's mean fluid velocity is within 2 % of the one-way fixed point 0.14607 m/s (the
+/// sphere's own disturbance of its cell's velocity is the difference: measured +0.23 %, so
+/// also within 1 %); (2) total momentum (sphere + fluid) = buoyant weight × t to 1e-5 relative
+/// at every fluid step after 0.1 s (measured 1.8e-6; no walls, so nothing else acts on the
+/// system; the remainder is the pressure-solve tolerance and the lag of the fluid's drag
+/// coefficient, frozen over a fluid step); (3) the fluid moves down on the whole (it took the
+/// sphere's momentum). Coupling interval 1 (benches/fluid_accuracy.rs runs 1 to 50).
+#[test]
+fn two_way_settling_in_a_periodic_box() {
+    let r = settling::settle([3, 3, 30], [0.024, 0.024, 0.24], 1, 1.0);
+    let fp = terminal_velocity_sn(D, RHO_P, RHO_F, MU, G, 1e-14).unwrap();
+    eprintln!(
+        "two-way: v_rel {:.6} (sphere {:.6}, fluid mean {:.3e}) vs one-way {fp:.6} ({:+.3} %); \
+         momentum error max {:.3e}, end {:.3e}; {} fluid steps, {:.2} s",
+        r.vt,
+        r.vp,
+        r.uf_mean,
+        100.0 * (r.vt / fp - 1.0),
+        r.momentum_error,
+        r.momentum_error_end,
+        r.fluid_steps,
+        r.wall_s
+    );
+    assert!((r.vt - fp).abs() / fp < 0.02, "{} vs {fp}", r.vt);
+    assert!((r.vt - fp).abs() / fp < 0.01, "{} vs {fp}", r.vt);
+    assert!(r.momentum_error < 1e-5, "{}", r.momentum_error);
+    assert!(r.momentum_error_end < 1e-5, "{}", r.momentum_error_end);
+    assert!(r.uf_mean < 0.0, "{}", r.uf_mean);
+}
