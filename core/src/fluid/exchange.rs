@@ -437,17 +437,35 @@ impl Exchange {
                     None => interp::vector_at(&g, f, x, m.interp),
                 }
             };
-            let uf = vec_at(fluid.u);
-            let eps = match weights {
+            // With the weights, the velocity, void fraction and (when used) pressure gradient
+            // are gathered in one pass over the particle's entries; each sum runs over the
+            // entries in the same order as a separate pass would (the same bits).
+            let mut gp_w = None;
+            let (uf, eps) = match weights {
                 Some(vf) => {
                     let (cs, ws) = vf.weights(p);
-                    let mut s = 0.0;
-                    for (c, w) in cs.iter().zip(ws) {
-                        s += fluid.eps[*c as usize] * *w;
+                    let (mut su, mut se, mut sg) = (V3::ZERO, 0.0, V3::ZERO);
+                    if m.pressure_gradient {
+                        for (c, w) in cs.iter().zip(ws) {
+                            let c = *c as usize;
+                            su += fluid.u[c] * *w;
+                            se += fluid.eps[c] * *w;
+                            sg += fluid.grad_p[c] * *w;
+                        }
+                        gp_w = Some(sg);
+                    } else {
+                        for (c, w) in cs.iter().zip(ws) {
+                            let c = *c as usize;
+                            su += fluid.u[c] * *w;
+                            se += fluid.eps[c] * *w;
+                        }
                     }
-                    s
+                    (su, se)
                 }
-                None => interp::scalar_at(&g, fluid.eps, x, m.interp),
+                None => (
+                    vec_at(fluid.u),
+                    interp::scalar_at(&g, fluid.eps, x, m.interp),
+                ),
             };
             let ur = uf - v;
             let beta = m.drag.beta(&DragInput {
@@ -460,7 +478,11 @@ impl Exchange {
             let fd = ur * beta;
             let mut other = V3::ZERO;
             if m.pressure_gradient {
-                other -= vec_at(fluid.grad_p) * vp;
+                let gp = match gp_w {
+                    Some(g) => g,
+                    None => vec_at(fluid.grad_p),
+                };
+                other -= gp * vp;
             }
             if m.buoyancy {
                 other -= self.gravity * (rho * vp);
