@@ -427,3 +427,34 @@ fn coupled_scene_run_is_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+/// The coupled step gives the same bits on one and on two threads (the particle-force pass runs
+/// in fixed chunks of particles in parallel, as the DEM passes do).
+#[test]
+fn coupled_run_is_the_same_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let scene = small_at(1.6);
+            let spec = scene.fluid.clone().unwrap();
+            let mut world = scene.build().unwrap();
+            let mut f = FluidRun::new(&spec, &world).unwrap();
+            for _ in 0..600 {
+                f.step(&mut world).unwrap();
+            }
+            let forces: Vec<[u64; 3]> = f
+                .coupler
+                .exchange()
+                .forces()
+                .iter()
+                .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
+                .collect();
+            assert_eq!(forces.len(), 720);
+            (world.state_hash(), forces)
+        })
+    };
+    assert_eq!(run(1), run(2));
+}

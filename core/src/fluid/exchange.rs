@@ -201,6 +201,135 @@ pub struct Exchange {
     f_exp: Vec<V3>,
 }
 
+/// What the per-particle force evaluation reads (shared by the sequential and parallel loops).
+struct ForceCx<'a> {
+    g: Grid,
+    m: ForceModels,
+    rho: f64,
+    mu: f64,
+    gravity: V3,
+    fluid: &'a FluidFields<'a>,
+    parts: &'a Particles<'a>,
+    weights: Option<&'a VoidFraction>,
+    curl: &'a [V3],
+    divtau: &'a [V3],
+}
+
+/// The forces on particle `p` before virtual mass.
+struct ForceOne {
+    beta: f64,
+    vp: f64,
+    uf: V3,
+    fd: V3,
+    other: V3,
+    react: V3,
+}
+
+fn force_one(cx: &ForceCx, p: usize) -> Result<ForceOne> {
+    let (g, m, rho, mu) = (cx.g, cx.m, cx.rho, cx.mu);
+    let (fluid, parts, weights) = (cx.fluid, cx.parts, cx.weights);
+    let x = parts.pos[p];
+    let v = parts.vel[p];
+    let id = parts.ids[p];
+    let r = parts.radius[p];
+    if !(x.is_finite() && v.is_finite()) {
+        return Err(Error::NonFinite {
+            field: "fluid forces: particle position or velocity",
+            id: Some(id),
+        });
+    }
+    let d = 2.0 * r;
+    let vp = math::PI * d * d * d / 6.0;
+    let vec_at = |f: &[V3]| -> V3 {
+        match weights {
+            Some(vf) => {
+                let (cs, ws) = vf.weights(p);
+                let mut s = V3::ZERO;
+                for (c, w) in cs.iter().zip(ws) {
+                    s += f[*c as usize] * *w;
+                }
+                s
+            }
+            None => interp::vector_at(&g, f, x, m.interp),
+        }
+    };
+    // With the weights, the velocity, void fraction and (when used) pressure gradient
+    // are gathered in one pass over the particle's entries; each sum runs over the
+    // entries in the same order as a separate pass would (the same bits).
+    let mut gp_w = None;
+    let (uf, eps) = match weights {
+        Some(vf) => {
+            let (cs, ws) = vf.weights(p);
+            let (mut su, mut se, mut sg) = (V3::ZERO, 0.0, V3::ZERO);
+            if m.pressure_gradient {
+                for (c, w) in cs.iter().zip(ws) {
+                    let c = *c as usize;
+                    su += fluid.u[c] * *w;
+                    se += fluid.eps[c] * *w;
+                    sg += fluid.grad_p[c] * *w;
+                }
+                gp_w = Some(sg);
+            } else {
+                for (c, w) in cs.iter().zip(ws) {
+                    let c = *c as usize;
+                    su += fluid.u[c] * *w;
+                    se += fluid.eps[c] * *w;
+                }
+            }
+            (su, se)
+        }
+        None => (
+            vec_at(fluid.u),
+            interp::scalar_at(&g, fluid.eps, x, m.interp),
+        ),
+    };
+    let ur = uf - v;
+    let beta = m.drag.beta(&DragInput {
+        d,
+        eps: math::min(eps, 1.0),
+        ur: ur.norm(),
+        rho,
+        mu,
+    })?;
+    let fd = ur * beta;
+    let mut other = V3::ZERO;
+    if m.pressure_gradient {
+        let gp = match gp_w {
+            Some(g) => g,
+            None => vec_at(fluid.grad_p),
+        };
+        other -= gp * vp;
+    }
+    if m.buoyancy {
+        other -= cx.gravity * (rho * vp);
+    }
+    if m.viscous {
+        other += vec_at(cx.divtau) * vp;
+    }
+    let mut react = V3::ZERO;
+    if m.saffman || m.magnus {
+        let wf = vec_at(cx.curl);
+        if m.saffman {
+            let wn = wf.norm();
+            if wn > 0.0 {
+                react += ur.cross(wf) * (1.615 * d * d * math::sqrt(rho * mu / wn));
+            }
+        }
+        if m.magnus {
+            let om = parts.omega[p] - wf * 0.5;
+            react += ur.cross(om) * (math::PI / 8.0 * d * d * d * rho);
+        }
+    }
+    Ok(ForceOne {
+        beta,
+        vp,
+        uf,
+        fd,
+        other,
+        react,
+    })
+}
+
 impl Exchange {
     /// An exchange for `grid` and up to `max_particles` particles; `max_ids` bounds the particle
     /// ids (only used by virtual mass; 0 is fine without it). `gravity` is the world's (for
@@ -410,101 +539,81 @@ impl Exchange {
         if m.viscous {
             interp::viscous_divergence(&g, self.props.mu, fluid.u, &mut self.divtau)?;
         }
-        let (rho, mu) = (self.props.rho, self.props.mu);
+        let cx = ForceCx {
+            g,
+            m,
+            rho: self.props.rho,
+            mu: self.props.mu,
+            gravity: self.gravity,
+            fluid,
+            parts,
+            weights,
+            curl: &self.curl,
+            divtau: &self.divtau,
+        };
+        let with_vm = m.virtual_mass > 0.0 && dt > 0.0;
+        #[cfg(feature = "rayon")]
+        if !with_vm && !crate::par::sequential() {
+            // Every particle is independent without virtual mass: fixed chunks in parallel
+            // (the same per-particle operations, so the same bits for any thread count); the
+            // error of the lowest chunk index is returned, which is the sequential loop's
+            // (its first failing particle).
+            use rayon::prelude::*;
+            let c = crate::par::PARTICLE_CHUNK;
+            let first = self.beta[..n]
+                .par_chunks_mut(c)
+                .zip(self.beta_v[..n].par_chunks_mut(c))
+                .zip(self.drag[..n].par_chunks_mut(c))
+                .zip(self.reaction[..n].par_chunks_mut(c))
+                .zip(self.total[..n].par_chunks_mut(c))
+                .enumerate()
+                .map(|(k, ((((be, bv), dr), re), to))| {
+                    for q in 0..be.len() {
+                        let p = k * c + q;
+                        let o = match force_one(&cx, p) {
+                            Ok(o) => o,
+                            Err(e) => return Some((k, e)),
+                        };
+                        let tot = o.fd + o.other + o.react;
+                        if !tot.is_finite() {
+                            return Some((
+                                k,
+                                Error::NonFinite {
+                                    field: "fluid force on particle",
+                                    id: Some(parts.ids[p]),
+                                },
+                            ));
+                        }
+                        be[q] = o.beta;
+                        bv[q] = parts.vel[p] * o.beta;
+                        dr[q] = o.fd;
+                        re[q] = o.react;
+                        to[q] = tot;
+                    }
+                    None
+                })
+                .reduce(
+                    || None,
+                    |a, b| match (a, b) {
+                        (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+                        (x, None) => x,
+                        (None, y) => y,
+                    },
+                );
+            if let Some((_, e)) = first {
+                return Err(e);
+            }
+            self.n = n;
+            return Ok(());
+        }
         for p in 0..n {
-            let x = parts.pos[p];
+            let o = force_one(&cx, p)?;
+            let (beta, uf, fd, other, mut react) = (o.beta, o.uf, o.fd, o.other, o.react);
             let v = parts.vel[p];
             let id = parts.ids[p];
-            let r = parts.radius[p];
-            if !(x.is_finite() && v.is_finite()) {
-                return Err(Error::NonFinite {
-                    field: "fluid forces: particle position or velocity",
-                    id: Some(id),
-                });
-            }
-            let d = 2.0 * r;
-            let vp = math::PI * d * d * d / 6.0;
-            let vec_at = |f: &[V3]| -> V3 {
-                match weights {
-                    Some(vf) => {
-                        let (cs, ws) = vf.weights(p);
-                        let mut s = V3::ZERO;
-                        for (c, w) in cs.iter().zip(ws) {
-                            s += f[*c as usize] * *w;
-                        }
-                        s
-                    }
-                    None => interp::vector_at(&g, f, x, m.interp),
-                }
-            };
-            // With the weights, the velocity, void fraction and (when used) pressure gradient
-            // are gathered in one pass over the particle's entries; each sum runs over the
-            // entries in the same order as a separate pass would (the same bits).
-            let mut gp_w = None;
-            let (uf, eps) = match weights {
-                Some(vf) => {
-                    let (cs, ws) = vf.weights(p);
-                    let (mut su, mut se, mut sg) = (V3::ZERO, 0.0, V3::ZERO);
-                    if m.pressure_gradient {
-                        for (c, w) in cs.iter().zip(ws) {
-                            let c = *c as usize;
-                            su += fluid.u[c] * *w;
-                            se += fluid.eps[c] * *w;
-                            sg += fluid.grad_p[c] * *w;
-                        }
-                        gp_w = Some(sg);
-                    } else {
-                        for (c, w) in cs.iter().zip(ws) {
-                            let c = *c as usize;
-                            su += fluid.u[c] * *w;
-                            se += fluid.eps[c] * *w;
-                        }
-                    }
-                    (su, se)
-                }
-                None => (
-                    vec_at(fluid.u),
-                    interp::scalar_at(&g, fluid.eps, x, m.interp),
-                ),
-            };
-            let ur = uf - v;
-            let beta = m.drag.beta(&DragInput {
-                d,
-                eps: math::min(eps, 1.0),
-                ur: ur.norm(),
-                rho,
-                mu,
-            })?;
-            let fd = ur * beta;
-            let mut other = V3::ZERO;
-            if m.pressure_gradient {
-                let gp = match gp_w {
-                    Some(g) => g,
-                    None => vec_at(fluid.grad_p),
-                };
-                other -= gp * vp;
-            }
-            if m.buoyancy {
-                other -= self.gravity * (rho * vp);
-            }
-            if m.viscous {
-                other += vec_at(&self.divtau) * vp;
-            }
-            let mut react = V3::ZERO;
-            if m.saffman || m.magnus {
-                let wf = vec_at(&self.curl);
-                if m.saffman {
-                    let wn = wf.norm();
-                    if wn > 0.0 {
-                        react += ur.cross(wf) * (1.615 * d * d * math::sqrt(rho * mu / wn));
-                    }
-                }
-                if m.magnus {
-                    let om = parts.omega[p] - wf * 0.5;
-                    react += ur.cross(om) * (math::PI / 8.0 * d * d * d * rho);
-                }
-            }
-            if m.virtual_mass > 0.0 && dt > 0.0 {
+            let vp = o.vp;
+            let rho = cx.rho;
+            if with_vm {
                 let k = id as usize;
                 if k >= self.vm_set.len() {
                     return Err(Error::Capacity {
