@@ -16,6 +16,8 @@ pub enum CapacityKind {
     Materials,
     /// Cells of the neighbour-search grid.
     Cells,
+    /// Rigid bodies (clumps).
+    Bodies,
 }
 
 impl CapacityKind {
@@ -27,6 +29,7 @@ impl CapacityKind {
             CapacityKind::Walls => "walls",
             CapacityKind::Materials => "materials",
             CapacityKind::Cells => "grid cells",
+            CapacityKind::Bodies => "rigid bodies (clumps)",
         }
     }
 }

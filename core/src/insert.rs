@@ -306,7 +306,117 @@ pub fn fill_random(
     }
     // Largest first (stable: ties keep distribution order).
     radii.sort_by(|a, b| b.partial_cmp(a).unwrap_or(core::cmp::Ordering::Equal));
+    place_random(
+        world,
+        region,
+        &radii,
+        max_attempts,
+        &mut rng,
+        |world, rng, _, x, r| {
+            let v = vel.sample(rng);
+            world.add_particle(ParticleSpec {
+                position: x,
+                velocity: v,
+                omega: V3::ZERO,
+                radius: r,
+                material,
+            })
+        },
+    )
+}
+
+/// A uniformly distributed random orientation (unit quaternion): four uniform numbers in
+/// `[-1, 1]` accepted inside the unit 4-ball (and not too near 0), then normalised — uniform on
+/// the rotation group, no transcendental function.
+pub fn random_orientation(rng: &mut Rng) -> crate::rigid::Quat {
+    loop {
+        let q = crate::rigid::Quat::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let n2 = q.norm2();
+        if n2 > 1e-6 && n2 <= 1.0 {
+            if let Some(u) = q.normalized() {
+                return u;
+            }
+        }
+    }
+}
+
+/// Randomly place clumps (random sequential addition of their bounding spheres, largest
+/// first; ties in `counts` order) with uniformly random orientations ([`random_orientation`])
+/// into `region`, avoiding the particles already in the world. `counts` lists
+/// `(template index, number)`; the templates are the world's ([`World::enable_clumps`]).
+/// Returns the body indices in placement order. Each placed clump draws its position, then
+/// its orientation, then its velocity from the seeded generator.
+#[allow(clippy::too_many_arguments)]
+pub fn fill_random_clumps(
+    world: &mut World,
+    region: Region,
+    counts: &[(u32, u32)],
+    material: u32,
+    vel: InitialVelocity,
+    seed: u64,
+    max_attempts: u32,
+) -> Result<Vec<u32>> {
+    region.validate()?;
+    let nt = world.clump_templates().len();
+    let mut items: Vec<(u32, f64)> = Vec::new();
+    for &(t, c) in counts {
+        if t as usize >= nt {
+            return Err(Error::InvalidParameter {
+                what: "clump fill template index",
+                value: t as f64,
+                valid: "< number of templates given to enable_clumps",
+            });
+        }
+        let rb = world.clump_templates()[t as usize].bounding_radius;
+        for _ in 0..c {
+            items.push((t, rb));
+        }
+    }
+    items.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(core::cmp::Ordering::Equal));
+    let radii: Vec<f64> = items.iter().map(|x| x.1).collect();
+    let mut rng = Rng::new(seed);
+    place_random(
+        world,
+        region,
+        &radii,
+        max_attempts,
+        &mut rng,
+        |world, rng, k, x, _| {
+            let q = random_orientation(rng);
+            let v = vel.sample(rng);
+            world.add_clump(crate::world_clump::ClumpSpec {
+                template: items[k].0,
+                position: x,
+                orientation: q,
+                velocity: v,
+                omega: V3::ZERO,
+                material,
+            })
+        },
+    )
+}
+
+/// Random sequential addition of spheres of radii `radii` (in that order) into `region`,
+/// avoiding each other and the particles already in the world; `add(world, rng, k, x, r)`
+/// adds item `k` at `x` (it may draw more numbers from `rng`) and returns its id.
+fn place_random<F>(
+    world: &mut World,
+    region: Region,
+    radii: &[f64],
+    max_attempts: u32,
+    rng: &mut Rng,
+    mut add: F,
+) -> Result<Vec<u32>>
+where
+    F: FnMut(&mut World, &mut Rng, usize, V3, f64) -> Result<u32>,
+{
     let rmax = radii.first().copied().unwrap_or(0.0);
+    let rmax = radii.iter().fold(rmax, |a, &b| math::max(a, b));
     let (lo, hi) = region.bounds();
     // Temporary hash grid of placed + existing particles near the region.
     let cell = 2.0 * math::max(rmax, world.config().max_radius);
@@ -347,8 +457,8 @@ pub fn fill_random(
             buckets[cell_of(*x)].push((*x, r));
         }
     }
-    let mut ids = Vec::with_capacity(count as usize);
-    for &r in &radii {
+    let mut ids = Vec::with_capacity(radii.len());
+    for (k, &r) in radii.iter().enumerate() {
         let mut placed = false;
         for _ in 0..max_attempts {
             let x = V3::new(
@@ -376,14 +486,7 @@ pub fn fill_random(
                 }
             }
             if ok {
-                let v = vel.sample(&mut rng);
-                ids.push(world.add_particle(ParticleSpec {
-                    position: x,
-                    velocity: v,
-                    omega: V3::ZERO,
-                    radius: r,
-                    material,
-                })?);
+                ids.push(add(world, rng, k, x, r)?);
                 buckets[c].push((x, r));
                 placed = true;
                 break;

@@ -38,6 +38,7 @@ pub mod timestep;
 mod vec3;
 pub mod wall;
 mod world;
+mod world_clump;
 mod world_mesh;
 
 pub use contact::{
@@ -50,6 +51,7 @@ pub use wall::{Wall, WallMotion, WallShape};
 pub use world::{
     Capacity, Energy, ExitPolicy, ParticleSpec, Removed, Stats, TimestepCheck, World, WorldConfig,
 };
+pub use world_clump::{ClumpSpec, NO_BODY};
 pub use world_mesh::{MeshWall, MESH_CANDIDATES, MESH_KEPT};
 
 /// Version of the crate (also the checkpoint format's version tag).

@@ -92,11 +92,21 @@ impl World {
     pub fn energy(&self) -> Energy {
         let mut e = Energy::default();
         let g = self.cfg.gravity;
+        let member = &self.clumps.body;
         for i in 0..self.len() {
+            if !member.is_empty() && member[i] != crate::world_clump::NO_BODY {
+                continue; // counted with its body below
+            }
             let m = self.mass[i];
             e.kinetic_translational += 0.5 * m * self.vel[i].norm2();
             e.kinetic_rotational += 0.5 * self.omega[i].norm2() / self.inv_inertia[i];
             e.potential_gravity -= m * g.dot(self.pos[i]);
+        }
+        if self.clumps.on() {
+            let (kt, kr, pg) = self.clump_energy();
+            e.kinetic_translational += kt;
+            e.kinetic_rotational += kr;
+            e.potential_gravity += pg;
         }
         e.elastic = self.elastic_energy() + self.mesh_elastic_energy();
         e
@@ -282,6 +292,7 @@ impl World {
         }
         h.u64(self.removed_total);
         self.meshes.hash_into(&mut h);
+        self.clumps.hash_into(&mut h);
         h.finish()
     }
 
@@ -459,6 +470,9 @@ impl World {
         if self.removed_log.len() > cap.removal_log as usize {
             return Err(corrupt("checkpoint removal log"));
         }
+        self.clumps
+            .validate(&self.id, nm, cap.particles as usize, cfg.max_radius)
+            .map_err(corrupt)?;
         // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
         self.materials = fresh.materials;
         fn reserve<T>(v: &mut alloc::vec::Vec<T>, cap: usize) {
@@ -506,6 +520,11 @@ impl World {
         }
         for _ in 0..self.walls.len() {
             self.scratch.wall_force.push(V3::ZERO);
+        }
+        if self.clumps.on() {
+            let nb = self.clumps.capacity as usize;
+            self.clumps.reserve(np, nb);
+            self.clumps.reindex(&self.id);
         }
         self.build_reverse();
         self.dt_checked = false;

@@ -340,6 +340,9 @@ pub struct World {
     pub(crate) lists: Lists,
     /// Triangle-mesh walls and their list (core/src/world_mesh.rs).
     pub(crate) meshes: crate::world_mesh::Meshes,
+    /// Multisphere clumps (core/src/world_clump.rs); empty when the scene has none.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) clumps: crate::world_clump::Clumps,
     pub(crate) lists_valid: bool,
     pub(crate) forces_valid: bool,
     pub(crate) dt_checked: bool,
@@ -518,6 +521,7 @@ impl World {
             wall_off0: Vec::with_capacity(cfg.capacity.walls as usize),
             lists: Lists::with_capacity(&cfg.capacity, stride as usize),
             meshes: Default::default(),
+            clumps: Default::default(),
             lists_valid: false,
             forces_valid: false,
             dt_checked: false,
@@ -712,6 +716,9 @@ impl World {
         self.ext_force.push(V3::ZERO);
         self.ext_torque.push(V3::ZERO);
         self.pos0.push(p.position);
+        if self.clumps.on() {
+            self.clumps.body.push(crate::world_clump::NO_BODY);
+        }
         let lp = *self.lists.pair_start.last().unwrap_or(&0);
         self.lists.pair_start.push(lp);
         let lw = *self.lists.wall_start.last().unwrap_or(&0);
@@ -844,6 +851,13 @@ impl World {
         check_v3("external torque", torque, Some(id))?;
         // Applied at once: the stored total force (used by the next half kick) is corrected by
         // the change, so no extra force evaluation is needed.
+        if self.clumps.on() && self.clumps.body[i] != crate::world_clump::NO_BODY {
+            let c = &mut self.clumps;
+            let b = c.body[i] as usize;
+            let df = force - self.ext_force[i];
+            c.force[b] += df;
+            c.torque[b] += (self.pos[i] - c.pos[b]).cross(df) + (torque - self.ext_torque[i]);
+        }
         self.force[i] = self.force[i] - self.ext_force[i] + force;
         self.torque[i] = self.torque[i] - self.ext_torque[i] + torque;
         self.ext_force[i] = force;
@@ -862,6 +876,11 @@ impl World {
             });
         }
         let id = self.id[i];
+        if self.clumps.on() && self.clumps.body[i] != crate::world_clump::NO_BODY {
+            return Err(Error::Unsupported {
+                what: "set_velocity on a clump member (use set_clump_velocity on its body)",
+            });
+        }
         check_v3("velocity", v, Some(id))?;
         check_v3("angular velocity", w, Some(id))?;
         self.vel[i] = v;
@@ -1041,13 +1060,22 @@ impl World {
             let bad = self.compute_forces(0.0, None);
             self.check_overlap(bad)?;
             self.add_mesh_forces(0.0)?;
+            if self.clumps.on() {
+                self.clump_gather(None);
+            }
             self.forces_valid = true;
         }
         let dt = self.cfg.dt;
         let h = 0.5 * dt;
         let t0 = self.tic();
+        // Stage 1 of the clumps first (core/src/world_clump.rs): the bodies move and set their
+        // members, which the particle pass below then only checks.
+        if self.clumps.on() {
+            self.clump_drift(h, dt);
+        }
         // Stage 1: half kick + drift (+ largest displacement since the last build, checks).
         let (max_d2, first_bad, n_out) = {
+            let member = &self.clumps.body;
             let force = &self.force;
             let torque = &self.torque;
             let inv_mass = &self.inv_mass;
@@ -1068,12 +1096,19 @@ impl World {
                     let mut out = 0u32;
                     for l in 0..x.len() {
                         let i = base + l;
-                        let vi = v[l] + force[i] * (h * inv_mass[i]);
-                        let wi = w[l] + torque[i] * (h * inv_inertia[i]);
-                        let xi = x[l] + vi * dt;
-                        v[l] = vi;
-                        w[l] = wi;
-                        x[l] = xi;
+                        let (xi, vi, wi) =
+                            if !member.is_empty() && member[i] != crate::world_clump::NO_BODY {
+                                // A clump member: already moved with its body.
+                                (x[l], v[l], w[l])
+                            } else {
+                                let vi = v[l] + force[i] * (h * inv_mass[i]);
+                                let wi = w[l] + torque[i] * (h * inv_inertia[i]);
+                                let xi = x[l] + vi * dt;
+                                v[l] = vi;
+                                w[l] = wi;
+                                x[l] = xi;
+                                (xi, vi, wi)
+                            };
                         if !(xi.is_finite() && vi.is_finite() && wi.is_finite()) {
                             if bad == u32::MAX {
                                 bad = i as u32;
@@ -1167,6 +1202,9 @@ impl World {
                 },
             );
         }
+        if self.clumps.on() {
+            self.clump_gather(Some(h));
+        }
         Ok(())
     }
 
@@ -1225,6 +1263,7 @@ impl World {
         let cap_walls = self.cfg.capacity.wall_contacts as usize;
         let mut needed_pairs = 0usize;
         let mut needed_walls = 0usize;
+        let body = &self.clumps.body;
         for p in 0..n_new {
             let io = s.perm[p] as usize;
             let xi = self.pos[io];
@@ -1234,9 +1273,18 @@ impl World {
             let c = s.cell_of[io];
             let cc = grid.coords(xi);
             // Same cell, later particles; then the 13 forward cells.
+            let bi = if body.is_empty() {
+                crate::world_clump::NO_BODY
+            } else {
+                body[io]
+            };
             let mut visit = |q0: usize, q1: usize, back: &mut Lists| {
                 for q in q0..q1 {
                     let jo = s.perm[q] as usize;
+                    if bi != crate::world_clump::NO_BODY && body[jo] == bi {
+                        // Members of one clump never touch each other.
+                        continue;
+                    }
                     let d = self.pos[jo] - xi;
                     let cut = ri + self.radius[jo] + skin;
                     if d.norm2() < cut * cut {
@@ -1382,6 +1430,10 @@ impl World {
         permute(&mut self.torque, perm, &mut s.tmp_v3);
         permute(&mut self.ext_force, perm, &mut s.tmp_v3);
         permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
+        if self.clumps.on() {
+            permute(&mut self.clumps.body, perm, &mut s.tmp_u32);
+            self.clumps.reindex(&self.id);
+        }
         self.pos0.clear();
         self.pos0.extend_from_slice(&self.pos);
         self.wall_off0.clear();
