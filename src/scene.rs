@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 use tsubu_core::insert::{self, FractionBasis, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::mesh::TriMesh;
+use tsubu_core::shape::clump::{ClumpTemplate, Sphere};
 use tsubu_core::{
     Capacity, Cohesion, ContactModel, Damping, ExitPolicy, HookeStiffness, Material, NormalModel,
     PairProps, Rolling, Tangential, TimestepCheck, Wall, WallMotion, WallShape, World, WorldConfig,
@@ -398,6 +399,8 @@ struct SceneFile {
     #[serde(default)]
     mesh: Vec<S<MeshDef>>,
     #[serde(default)]
+    clump: Vec<S<ClumpDef>>,
+    #[serde(default)]
     insert: Vec<S<InsertDef>>,
     capacity: Option<S<CapacityDef>>,
     output: Option<S<OutputDef>>,
@@ -627,11 +630,35 @@ struct SizeDef {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
+struct SixSphereDef {
+    diameter: S<f64>,
+    beta: S<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MemberDef {
+    center: S<Vec3>,
+    radius: S<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClumpDef {
+    name: S<String>,
+    six_sphere: Option<S<SixSphereDef>>,
+    members: Option<S<Vec<MemberDef>>>,
+    quadrature: Option<S<u32>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct InsertDef {
     #[serde(rename = "type")]
     kind: S<InsertType>,
     region: S<RegionDef>,
     material: S<String>,
+    clump: Option<S<String>>,
     count: Option<S<u32>>,
     spacing: Option<S<f64>>,
     jitter: Option<S<f64>>,
@@ -729,14 +756,29 @@ pub struct InsertSpec {
     pub material: u32,
     pub velocity: InitialVelocity,
     pub seed: u64,
+    /// `Some((template, members))`: the insert places clumps of this `[[clump]]` template
+    /// (`sizes` then holds its largest member radius).
+    pub clump: Option<(u32, u32)>,
 }
+
+/// A validated `[[clump]]`: a named template (in its principal frame).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClumpSpecScene {
+    pub name: String,
+    pub template: ClumpTemplate,
+}
+
+/// Largest number of members of a `[[clump]]` given by `members` (set-up cost bound).
+pub const SCENE_MAX_MEMBERS: usize = 64;
+/// Largest `quadrature` of a `[[clump]]` (set-up cost bound).
+pub const SCENE_MAX_QUADRATURE: u32 = 2048;
 
 impl InsertSpec {
     /// The most particles this insert can place (exact for random fills, an upper bound for
     /// lattices).
     pub fn max_particles(&self) -> u64 {
         match self.kind {
-            InsertKind::Random { count, .. } => count as u64,
+            InsertKind::Random { count, .. } => count as u64 * self.clump.map_or(1, |c| c.1 as u64),
             InsertKind::Lattice {
                 spacing, max_count, ..
             } => {
@@ -777,6 +819,8 @@ pub struct Scene {
     /// Triangle-mesh walls (added after `walls`).
     pub meshes: Vec<MeshSpec>,
     pub inserts: Vec<InsertSpec>,
+    /// Clump templates (`[[clump]]`, file order).
+    pub clumps: Vec<ClumpSpecScene>,
     pub output: OutputSettings,
     /// Things that are valid but probably not meant (unused model parameters...).
     pub warnings: Vec<String>,
@@ -883,7 +927,41 @@ impl Scene {
             w.add_mesh(mesh, ms.material, ms.motion)
                 .map_err(|e| self.build_err(&format!("mesh[{k}]"), ms.line, e.to_string()))?;
         }
+        let bodies: u64 = self
+            .inserts
+            .iter()
+            .filter_map(|i| match (i.clump, i.kind) {
+                (Some(_), InsertKind::Random { count, .. }) => Some(count as u64),
+                _ => None,
+            })
+            .sum();
+        if !self.clumps.is_empty() {
+            let t: Vec<ClumpTemplate> = self.clumps.iter().map(|c| c.template.clone()).collect();
+            let nb = bodies.clamp(1, self.config.capacity.particles as u64) as u32;
+            w.enable_clumps(&t, nb)
+                .map_err(|e| self.build_err("clump", None, e.to_string()))?;
+        }
         for ins in &self.inserts {
+            if let (
+                Some((t, _)),
+                InsertKind::Random {
+                    count,
+                    max_attempts,
+                },
+            ) = (ins.clump, ins.kind)
+            {
+                insert::fill_random_clumps(
+                    &mut w,
+                    ins.region,
+                    &[(t, count)],
+                    ins.material,
+                    ins.velocity,
+                    ins.seed,
+                    max_attempts,
+                )
+                .map_err(|e| self.build_err(&ins.key, ins.line, e.to_string()))?;
+                continue;
+            }
             let placed = match ins.kind {
                 InsertKind::Lattice {
                     spacing,
@@ -1527,6 +1605,80 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
         }
     }
 
+    // [[clump]]
+    let mut clumps: Vec<ClumpSpecScene> = Vec::new();
+    for (k, c) in f.clump.iter().enumerate() {
+        let key = format!("clump[{k}]");
+        let kp = |s: &str| format!("{key}.{s}");
+        let d = c.get_ref();
+        let name = d.name.get_ref().clone();
+        if !valid_name(&name) || clumps.iter().any(|x| x.name == name) {
+            return Err(cx.err(
+                kp("name"),
+                Some(d.name.span()),
+                "must be a unique non-empty name of letters, digits, `_`, `-` and `.`",
+            ));
+        }
+        let n = match &d.quadrature {
+            Some(q) => {
+                let n = *q.get_ref();
+                if !(16..=SCENE_MAX_QUADRATURE).contains(&n) {
+                    return Err(cx.err(
+                        kp("quadrature"),
+                        Some(q.span()),
+                        format!(
+                            "must be 16 ..= {SCENE_MAX_QUADRATURE} (columns per axis of the \
+                             mass quadrature)"
+                        ),
+                    ));
+                }
+                n
+            }
+            None => tsubu_core::shape::clump::DEFAULT_QUADRATURE_N,
+        };
+        let template = match (&d.six_sphere, &d.members) {
+            (Some(ss), None) => {
+                let ssd = ss.get_ref();
+                let dia = cx.positive(&kp("six_sphere.diameter"), &ssd.diameter)?;
+                let beta = cx.num(
+                    &kp("six_sphere.beta"),
+                    &ssd.beta,
+                    |x| (0.0..=2.0).contains(&x),
+                    "0 ..= 2 (protruding coefficient; the seed sweeps 0.2 ... 0.5)",
+                )?;
+                ClumpTemplate::six_sphere(dia, beta, n)
+                    .map_err(|e| cx.err(kp("six_sphere"), Some(ss.span()), e.to_string()))?
+            }
+            (None, Some(list)) => {
+                let l = list.get_ref();
+                if l.is_empty() || l.len() > SCENE_MAX_MEMBERS {
+                    return Err(cx.err(
+                        kp("members"),
+                        Some(list.span()),
+                        format!("needs 1 ..= {SCENE_MAX_MEMBERS} {{ center = [..], radius = .. }}"),
+                    ));
+                }
+                let mut v = Vec::new();
+                for (j, m) in l.iter().enumerate() {
+                    let c = cx.vec3(&kp(&format!("members[{j}].center")), &m.center)?;
+                    let r = cx.positive(&kp(&format!("members[{j}].radius")), &m.radius)?;
+                    v.push(Sphere::new(c, r));
+                }
+                ClumpTemplate::new(&v, n)
+                    .map_err(|e| cx.err(kp("members"), Some(list.span()), e.to_string()))?
+            }
+            _ => {
+                return Err(cx.err(
+                    &key,
+                    Some(c.span()),
+                    "needs exactly one of `six_sphere = { diameter = .., beta = .. }` or \
+                     `members = [{ center = [x, y, z], radius = .. }, ..]`",
+                ))
+            }
+        };
+        clumps.push(ClumpSpecScene { name, template });
+    }
+
     // [[insert]]
     let mut inserts: Vec<InsertSpec> = Vec::new();
     for (k, ins) in f.insert.iter().enumerate() {
@@ -1612,8 +1764,51 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 ),
             ));
         }
+        // A clump insert: random only, no radius/sizes.
+        let clump = match &d.clump {
+            Some(cn) => {
+                if kind != InsertType::Random {
+                    return Err(cx.err(
+                        kp("clump"),
+                        Some(cn.span()),
+                        "clumps are placed by type = \"random\" only",
+                    ));
+                }
+                if let Some(sp) = span_of(&d.radius).or(span_of(&d.sizes)) {
+                    return Err(cx.err(
+                        kp("clump"),
+                        Some(sp),
+                        "a clump insert takes its sizes from the [[clump]]: no radius or sizes",
+                    ));
+                }
+                match clumps.iter().position(|c| c.name == *cn.get_ref()) {
+                    Some(t) => Some((t as u32, clumps[t].template.members.len() as u32)),
+                    None => {
+                        let names: Vec<&str> = clumps.iter().map(|c| c.name.as_str()).collect();
+                        return Err(cx.err(
+                            kp("clump"),
+                            Some(cn.span()),
+                            format!(
+                                "unknown clump `{}` (defined by [[clump]]: {})",
+                                cn.get_ref(),
+                                if names.is_empty() {
+                                    "none".to_string()
+                                } else {
+                                    names.join(", ")
+                                }
+                            ),
+                        ));
+                    }
+                }
+            }
+            None => None,
+        };
         // Sizes.
         let sizes = match (&d.radius, &d.sizes) {
+            _ if clump.is_some() => {
+                let t = &clumps[clump.unwrap().0 as usize].template;
+                SizeDistribution::mono(t.members.iter().fold(0.0f64, |a, m| a.max(m.radius)))
+            }
             (Some(r), None) => {
                 if let Some(b) = &d.basis {
                     return Err(cx.err(kp("basis"), Some(b.span()), "only applies with `sizes`"));
@@ -1753,6 +1948,7 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 jitter: jit,
             },
             seed: iseed,
+            clump,
         });
     }
 
@@ -1793,6 +1989,11 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
     let n_est = Scene::max_particles_of(&inserts).max(1);
     let n_est = u32::try_from(n_est).unwrap_or(u32::MAX);
     let mut capacity = Capacity::for_particles(n_est);
+    if inserts.iter().any(|i| i.clump.is_some()) {
+        // Members of touching clumps list many pairs (each member sees several members of
+        // each neighbour body): 24 per particle instead of 8.
+        capacity.pairs = n_est.saturating_mul(24).max(64);
+    }
     capacity.walls = capacity.walls.max(walls.len().max(meshes.len()) as u32);
     capacity.materials = capacity.materials.max(materials.len() as u32).min(256);
     if let Some(c) = &f.capacity {
@@ -1807,7 +2008,11 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
             let n = cx.nonzero_u32("capacity.particles", p)?;
             let scaled = Capacity::for_particles(n);
             capacity.particles = n;
-            capacity.pairs = scaled.pairs;
+            capacity.pairs = if inserts.iter().any(|i| i.clump.is_some()) {
+                n.saturating_mul(24).max(64)
+            } else {
+                scaled.pairs
+            };
             capacity.wall_contacts = scaled.wall_contacts;
         }
         set("capacity.pairs", &c.pairs, &mut capacity.pairs)?;
@@ -1958,6 +2163,7 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
         walls,
         meshes,
         inserts,
+        clumps,
         output,
         warnings,
     })
