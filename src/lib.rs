@@ -20,6 +20,7 @@ pub mod checkpoint;
 pub mod error;
 pub mod fluid_scene;
 pub mod output;
+pub mod repose;
 pub mod run;
 pub mod scene;
 pub mod stl;

@@ -14,6 +14,8 @@ USAGE:
               [--checkpoint FILE] [--resume FILE]
     tsubu check SCENE.toml
     tsubu hash SCENE.toml [--steps N] [--threads N]
+    tsubu repose [--n N] [--radius R] [--betas B,B,..] [--no-spheres] [--out DIR]
+                 [--threads N]
     tsubu help | --help | -h
     tsubu --version
 
@@ -24,6 +26,11 @@ COMMANDS:
              time steps. Fails if the time step would be refused.
     hash     Build a scene, run N steps (default: the scene's steps) without output, and print
              the state hash (16 hex digits).
+    repose   The angle-of-repose test (seed §4.2): for spheres (rolling friction 0) and
+             six-sphere clumps of each β (default 0.2,0.3,0.4,0.5), fill a cylinder of radius
+             R D (default 8) on a disk with N particles (default 1500), lift it, measure the
+             heap; writes repose.csv, repose.md and surface_<case>.csv to DIR (default
+             out/repose). Plots: python3 scripts/plot_repose.py DIR.
 
 OPTIONS:
     --out DIR          Output directory of `run`.
@@ -365,8 +372,139 @@ fn cmd_hash(a: &Args) -> Result<(), tsubu::Error> {
     Ok(())
 }
 
+fn cmd_repose(argv: &[String]) -> Result<(), String> {
+    use tsubu::repose::{self, Params, Shape};
+    let mut n: u32 = 1500;
+    let mut radius = 8.0;
+    let mut betas = vec![0.2, 0.3, 0.4, 0.5];
+    let mut spheres = true;
+    let mut out = PathBuf::from("out/repose");
+    let mut threads: Option<usize> = None;
+    let mut it = argv.iter();
+    while let Some(a) = it.next() {
+        let mut val = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("{name} needs a value"))
+        };
+        match a.as_str() {
+            "--n" => {
+                let v = val("--n")?;
+                n = v
+                    .parse()
+                    .ok()
+                    .filter(|&x| x >= 10)
+                    .ok_or(format!("--n: `{v}` is not a number of particles >= 10"))?;
+            }
+            "--radius" => {
+                let v = val("--radius")?;
+                radius = v
+                    .parse()
+                    .ok()
+                    .filter(|&x: &f64| (2.0..=100.0).contains(&x))
+                    .ok_or(format!(
+                        "--radius: `{v}` is not a disk radius in D (2 ..= 100)"
+                    ))?;
+            }
+            "--betas" => {
+                let v = val("--betas")?;
+                betas = v
+                    .split(',')
+                    .map(|b| {
+                        b.trim()
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|x| (0.0..=2.0).contains(x))
+                            .ok_or(format!("--betas: `{b}` is not a β in 0 ..= 2"))
+                    })
+                    .collect::<Result<_, _>>()?;
+            }
+            "--no-spheres" => spheres = false,
+            "--out" | "-o" => out = PathBuf::from(val("--out")?),
+            "--threads" | "-j" => {
+                let v = val("--threads")?;
+                threads = Some(
+                    v.parse()
+                        .ok()
+                        .filter(|&x| x >= 1)
+                        .ok_or(format!("--threads: `{v}` is not a number >= 1"))?,
+                );
+            }
+            other => return Err(format!("repose: unknown option `{other}`")),
+        }
+    }
+    let mut shapes = Vec::new();
+    if spheres {
+        shapes.push(Shape::Sphere {
+            beta_volume: betas.iter().cloned().fold(0.0, f64::max),
+        });
+    }
+    shapes.extend(betas.iter().map(|&beta| Shape::Clump { beta }));
+    let d = 0.01;
+    let r = in_pool(threads, || {
+        let mut rows = Vec::new();
+        for shape in shapes {
+            let mut p = Params::reduced(shape, n);
+            p.radius_d = radius;
+            let o = repose::run(&p)?;
+            eprintln!(
+                "{}: {} of {} on the disk, heap height {:.2} D, angle {:.1}° ({} points), {} steps ({} particles) in {:.1} s",
+                o.label, o.on_disk, o.n, o.heap_height / d, o.angle_deg, o.fit_points, o.steps,
+                o.particles, o.wall_s
+            );
+            rows.push(o);
+        }
+        std::fs::create_dir_all(&out).map_err(|e| tsubu::Error::Io {
+            what: "creating the output directory".into(),
+            path: out.clone(),
+            source: e,
+        })?;
+        let write = |name: &str, text: String| {
+            let path = out.join(name);
+            std::fs::write(&path, text).map_err(|e| tsubu::Error::Io {
+                what: "writing".into(),
+                path,
+                source: e,
+            })
+        };
+        write("repose.csv", repose::csv(&rows, d))?;
+        write("repose.md", repose::markdown(&rows, d))?;
+        for o in &rows {
+            let tag = match o.beta.is_nan() {
+                true => "sphere".to_string(),
+                false => format!("b{:.2}", o.beta),
+            };
+            let mut s = String::from("r_d,z_d\n");
+            for (r, z) in &o.surface {
+                s += &format!("{:.5},{:.5}\n", r / d, z / d);
+            }
+            write(&format!("surface_{tag}.csv"), s)?;
+        }
+        print!("{}", repose::markdown(&rows, d));
+        Ok(())
+    });
+    r.map_err(|e| e.to_string())
+}
+
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.first().map(String::as_str) == Some("repose") {
+        return match cmd_repose(&argv[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(m)
+                if m.contains("needs a value")
+                    || m.contains("is not")
+                    || m.contains("unknown option") =>
+            {
+                eprintln!("tsubu: {m}\n\n{USAGE}");
+                ExitCode::from(2)
+            }
+            Err(m) => {
+                eprintln!("tsubu: error: {m}");
+                ExitCode::from(1)
+            }
+        };
+    }
     match argv.first().map(String::as_str) {
         Some("help" | "--help" | "-h") => {
             println!("{USAGE}");

@@ -448,3 +448,53 @@ fn bad_clump_input_is_an_error() {
         "set the body, not a member"
     );
 }
+
+/// A clump resting on three members on a slope stays while the plumb line through its centre
+/// falls inside the contact triangle: tipping starts at `atan((s/√6)/(r + s/√3))` (towards an
+/// edge, 9.0° at β = 0.5) and at `atan((2s/√6)/(r + s/√3))` (towards a vertex, 17.6°) at the
+/// latest; below both it stays (μ = 0.5 holds it against sliding up to 26.6°).
+#[test]
+fn clump_on_a_slope_stays_below_the_tipping_angle_and_rolls_above() {
+    let beta = 0.5;
+    let t = ClumpTemplate::six_sphere(D, beta, 256).unwrap();
+    let r = 0.5 * D;
+    let s = 0.5 * beta * D;
+    let h = r + s / 3f64.sqrt();
+    let edge = ((s / 6f64.sqrt()) / h).atan().to_degrees();
+    let vertex = ((2.0 * s / 6f64.sqrt()) / h).atan().to_degrees();
+    assert!(
+        (edge - 9.0).abs() < 0.1 && (vertex - 17.6).abs() < 0.1,
+        "{edge} {vertex}"
+    );
+    let run = |slope_deg: f64| -> f64 {
+        let a = slope_deg.to_radians();
+        let g = V3::new(9.81 * a.sin(), 0.0, -9.81 * a.cos());
+        let mut w = World::new(cfg(2e-6, 0.02, 8, g)).unwrap();
+        let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+        let wall = w.add_material(Material::rigid()).unwrap();
+        floor(&mut w, -0.01, wall);
+        w.enable_clumps(core::slice::from_ref(&t), 1).unwrap();
+        let x0 = V3::new(0.0, 0.0, -0.01 + h + 1e-6);
+        w.add_clump(ClumpSpec::at(0, x0, face_down(&t, 0.0), m))
+            .unwrap();
+        for _ in 0..100 {
+            w.run(1000).unwrap(); // up to 0.2 s
+            if (w.clump_positions()[0] - x0).norm() > 2.0 * D {
+                break;
+            }
+        }
+        let moved = (w.clump_positions()[0] - x0).norm();
+        println!("slope {slope_deg:.2} deg: moved {moved:.3e} m");
+        moved
+    };
+    let still = run(0.8 * edge);
+    assert!(
+        still < 1e-2 * D,
+        "at 0.8 x the edge angle it stays: moved {still:.3e} m"
+    );
+    let rolled = run(1.2 * vertex);
+    assert!(
+        rolled > 1.0 * D,
+        "at 1.2 x the vertex angle it rolls: moved {rolled:.3e} m"
+    );
+}

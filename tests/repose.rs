@@ -1,0 +1,78 @@
+//! The reduced angle-of-repose test (src/repose.rs; seed §4.2): 300 particles in a cylinder of
+//! radius 5 D on a disk of the same radius, lifted at 0.2 √(gD). The angle of repose and the
+//! heap height must grow with the protruding coefficient β, and spheres without rolling
+//! friction (equal volume to the β = 0.5 clump) must give a lower heap than β = 0.5 clumps.
+//!
+//! Measured at commit time (loaded 2-core machine, 57 s for the three cases): spheres 0.0° (6
+//! left on the disk, all touching it: height 0.69 D = their radius), β = 0.2: 2.4°, height
+//! 1.22 D, 32 on the disk; β = 0.5: 7.3°, height 1.78 D, 35 on the disk (with a faster lift,
+//! 0.5 √(gD): 3.3° and 9.5°). The margins below are about half the measured differences; a
+//! shape-blind result (all cases equal within noise) fails them. The angles are low because
+//! these clumps are round: one β = 0.5 clump on a plane already tips at 9° (see
+//! tests/clump_world.rs), and the heap is two to three particles high on a 5 D disk.
+use tsubu::repose::{run, Outcome, Params, Shape};
+
+fn case(shape: Shape) -> Outcome {
+    let o = run(&Params::reduced(shape, 300)).unwrap();
+    println!(
+        "{}: on disk {}, heap height {:.2} D, angle {:.1} deg ({} points, rms {:.2} D), {} steps, {:.1} s",
+        o.label,
+        o.on_disk,
+        o.heap_height / 0.01,
+        o.angle_deg,
+        o.fit_points,
+        o.fit_rms / 0.01,
+        o.steps,
+        o.wall_s
+    );
+    o
+}
+
+/// The angle, with "no heap" (fewer than 3 surface points) as 0°.
+fn angle(o: &Outcome) -> f64 {
+    if o.angle_deg.is_nan() {
+        0.0
+    } else {
+        o.angle_deg
+    }
+}
+
+#[test]
+fn repose_angle_grows_with_beta_and_spheres_flow_out() {
+    let d = 0.01;
+    let sphere = case(Shape::Sphere { beta_volume: 0.5 });
+    let b02 = case(Shape::Clump { beta: 0.2 });
+    let b05 = case(Shape::Clump { beta: 0.5 });
+    assert!(
+        angle(&b05) > angle(&b02) + 2.0,
+        "angle grows with beta: {:.1} (0.5) vs {:.1} (0.2)",
+        angle(&b05),
+        angle(&b02)
+    );
+    assert!(
+        angle(&b05) > angle(&sphere) + 4.0,
+        "beta = 0.5 clumps pile steeper than rolling spheres: {:.1} vs {:.1}",
+        angle(&b05),
+        angle(&sphere)
+    );
+    assert!(
+        b05.heap_height > b02.heap_height + 0.2 * d,
+        "heap height grows with beta: {:.2} D vs {:.2} D",
+        b05.heap_height / d,
+        b02.heap_height / d
+    );
+    assert!(b02.heap_height > sphere.heap_height + 0.2 * d);
+    assert!(
+        b05.on_disk > 3 * sphere.on_disk.max(1),
+        "clumps stay on the disk"
+    );
+    // A heap at rest (kinetic energy per particle on the disk below 1e-4 m g D).
+    for o in [&sphere, &b02, &b05] {
+        assert!(
+            o.final_ke < 1e-4,
+            "{}: still moving ({:.1e} m g D)",
+            o.label,
+            o.final_ke
+        );
+    }
+}
