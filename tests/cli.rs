@@ -432,3 +432,35 @@ fn run_errors_exit_1_with_the_message() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("step ") && e.contains("left the domain"), "{e}");
 }
+
+#[test]
+fn repose_writes_its_table_and_surface_points() {
+    let out = out_dir("repose");
+    let o = bin()
+        .args([
+            "repose",
+            "--n",
+            "20",
+            "--radius",
+            "3",
+            "--betas",
+            "0.3",
+            "--no-spheres",
+        ])
+        .args(["--threads", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(out.join("repose.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 2, "{csv}");
+    assert!(lines[0].starts_with("shape,beta,n,on_disk,heap_height_m"));
+    assert!(lines[1].starts_with("clump,0.30,20,"), "{csv}");
+    assert!(std::fs::read_to_string(out.join("repose.md"))
+        .unwrap()
+        .contains("| clump b=0.30 | 20 |"));
+    assert!(out.join("surface_b0.30.csv").is_file());
+    let bad = bin().args(["repose", "--betas", "0.2,x"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+}

@@ -498,3 +498,73 @@ fn clump_on_a_slope_stays_below_the_tipping_angle_and_rolls_above() {
         "at 1.2 x the vertex angle it rolls: moved {rolled:.3e} m"
     );
 }
+
+/// Cost of the step with clumps against spheres of the member size (ignored: a timing, run with
+/// `cargo test --release --test clump_world step_cost -- --ignored --nocapture --test-threads 1`;
+/// figures in benches/RESULTS.md).
+#[test]
+#[ignore]
+fn step_cost_of_clumps_and_spheres() {
+    use std::time::Instant;
+    let time = |w: &mut World, label: &str| {
+        w.run(150_000).unwrap(); // settle 0.3 s
+        let n = 4000u64;
+        let t = Instant::now();
+        w.run(n).unwrap();
+        let s = t.elapsed().as_secs_f64();
+        let (pairs, walls) = w.list_lengths();
+        println!(
+            "{label}: {} particles, {} bodies, {pairs} listed pairs, {} contacts, {walls} wall entries: {:.1} ns per particle-step, {:.2} ns per listed pair-step, {:.2} us per step",
+            w.len(),
+            w.clump_count(),
+            w.contact_count(),
+            s * 1e9 / (n as f64 * w.len() as f64),
+            s * 1e9 / (n as f64 * pairs.max(1) as f64),
+            s * 1e6 / n as f64
+        );
+    };
+    let mut w = bed(150, 5);
+    time(&mut w, "clumps (150 x 6, beta 0.3/0.5)");
+    // Spheres of the member radius, as many as the members, in the same box.
+    let half = 0.012;
+    let mut c = cfg(2e-6, half, 1000, V3::new(0.0, 0.0, -9.81));
+    c.domain_hi.z = 4.0 * half;
+    let mut s = World::new(c).unwrap();
+    let m = s.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let steel = s.add_material(Material::rigid()).unwrap();
+    for (p, nrm) in [
+        (V3::new(-half, 0.0, 0.0), V3::X),
+        (V3::new(half, 0.0, 0.0), -V3::X),
+        (V3::new(0.0, -half, 0.0), V3::Y),
+        (V3::new(0.0, half, 0.0), -V3::Y),
+        (V3::new(0.0, 0.0, -half), V3::Z),
+    ] {
+        s.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: p,
+                normal: nrm,
+            },
+            material: steel,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+    }
+    tsubu_core::insert::fill_random(
+        &mut s,
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, 3.8 * half),
+        },
+        900,
+        &tsubu_core::insert::SizeDistribution::mono(0.5 * D),
+        m,
+        InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -0.3),
+            jitter: V3::new(0.1, 0.1, 0.1),
+        },
+        5,
+        2000,
+    )
+    .unwrap();
+    time(&mut s, "spheres (900, r = D/2)");
+}
