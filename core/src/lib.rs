@@ -40,6 +40,7 @@ pub mod wall;
 mod world;
 mod world_clump;
 mod world_mesh;
+mod world_sq;
 
 pub use contact::{
     Cohesion, ContactModel, Damping, HookeStiffness, NormalModel, Rolling, Tangential,
@@ -53,6 +54,7 @@ pub use world::{
 };
 pub use world_clump::{ClumpSpec, NO_BODY};
 pub use world_mesh::{MeshWall, MESH_CANDIDATES, MESH_KEPT};
+pub use world_sq::{SqSpec, NO_SHAPE};
 
 /// Version of the crate (also the checkpoint format's version tag).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -293,6 +293,7 @@ impl World {
         h.u64(self.removed_total);
         self.meshes.hash_into(&mut h);
         self.clumps.hash_into(&mut h);
+        self.sqs.hash_into(&mut h);
         h.finish()
     }
 
@@ -473,6 +474,9 @@ impl World {
         self.clumps
             .validate(&self.id, nm, cap.particles as usize, cfg.max_radius)
             .map_err(corrupt)?;
+        self.sqs
+            .validate(n, self.walls.len(), stride)
+            .map_err(corrupt)?;
         // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
         self.materials = fresh.materials;
         fn reserve<T>(v: &mut alloc::vec::Vec<T>, cap: usize) {
@@ -525,6 +529,10 @@ impl World {
             let nb = self.clumps.capacity as usize;
             self.clumps.reserve(np, nb);
             self.clumps.reindex(&self.id);
+        }
+        if self.sqs.on() {
+            self.sqs
+                .reserve(np, cap.pairs as usize, cap.wall_contacts as usize, stride);
         }
         self.build_reverse();
         self.dt_checked = false;

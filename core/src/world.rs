@@ -211,7 +211,7 @@ pub(crate) struct Grid {
 
 impl Grid {
     #[inline(always)]
-    fn coords(&self, x: V3) -> (u32, u32, u32) {
+    pub(crate) fn coords(&self, x: V3) -> (u32, u32, u32) {
         let c = |v: f64, lo: f64, n: u32| -> u32 {
             let f = math::floor((v - lo) * self.inv_cell);
             if f <= 0.0 {
@@ -229,7 +229,7 @@ impl Grid {
         )
     }
     #[inline(always)]
-    fn index(&self, c: (u32, u32, u32)) -> u32 {
+    pub(crate) fn index(&self, c: (u32, u32, u32)) -> u32 {
         c.0 + self.nx * (c.1 + self.ny * c.2)
     }
 }
@@ -343,6 +343,9 @@ pub struct World {
     /// Multisphere clumps (core/src/world_clump.rs); empty when the scene has none.
     #[cfg_attr(feature = "serde", serde(default))]
     pub(crate) clumps: crate::world_clump::Clumps,
+    /// Superquadric particles (core/src/world_sq.rs); empty when the scene has none.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) sqs: crate::world_sq::Sqs,
     pub(crate) lists_valid: bool,
     pub(crate) forces_valid: bool,
     pub(crate) dt_checked: bool,
@@ -522,6 +525,7 @@ impl World {
             lists: Lists::with_capacity(&cfg.capacity, stride as usize),
             meshes: Default::default(),
             clumps: Default::default(),
+            sqs: Default::default(),
             lists_valid: false,
             forces_valid: false,
             dt_checked: false,
@@ -581,6 +585,9 @@ impl World {
     /// Add a wall; returns its index.
     pub fn add_wall(&mut self, wall: Wall) -> Result<u32> {
         let shape = wall.shape.normalized()?;
+        if self.sqs.on() {
+            crate::world_sq::check_wall_shape(&shape)?;
+        }
         let mat = self.materials.get(wall.material)?;
         let _ = mat;
         let mo = wall.motion;
@@ -718,6 +725,12 @@ impl World {
         self.pos0.push(p.position);
         if self.clumps.on() {
             self.clumps.body.push(crate::world_clump::NO_BODY);
+        }
+        if self.sqs.on() {
+            let l = &mut self.sqs.lists;
+            l.start.push(*l.start.last().unwrap_or(&0));
+            l.wall_start.push(*l.wall_start.last().unwrap_or(&0));
+            self.sqs.shape_of.push(crate::world_sq::NO_SHAPE);
         }
         let lp = *self.lists.pair_start.last().unwrap_or(&0);
         self.lists.pair_start.push(lp);
@@ -1060,6 +1073,9 @@ impl World {
             let bad = self.compute_forces(0.0, None);
             self.check_overlap(bad)?;
             self.add_mesh_forces(0.0)?;
+            if self.sqs.on() {
+                self.sq_forces(0.0)?;
+            }
             if self.clumps.on() {
                 self.clump_gather(None);
             }
@@ -1179,10 +1195,17 @@ impl World {
         // mesh walls, whose forces (a sequential pass, core/src/world_mesh.rs) must be added
         // first; then the kick is a separate pass (same arithmetic).
         let has_meshes = !self.meshes.walls.is_empty();
-        let bad = self.compute_forces(dt, if has_meshes { None } else { Some(h) });
+        let sq_on = self.sqs.on();
+        let sep_kick = has_meshes || sq_on;
+        let bad = self.compute_forces(dt, if sep_kick { None } else { Some(h) });
         self.check_overlap(bad)?;
         if has_meshes {
             self.add_mesh_forces(dt)?;
+        }
+        if sq_on {
+            self.sq_forces(dt)?;
+        }
+        if sep_kick {
             let force = &self.force;
             let torque = &self.torque;
             let inv_mass = &self.inv_mass;
@@ -1264,6 +1287,7 @@ impl World {
         let mut needed_pairs = 0usize;
         let mut needed_walls = 0usize;
         let body = &self.clumps.body;
+        let shape = &self.sqs.shape_of;
         for p in 0..n_new {
             let io = s.perm[p] as usize;
             let xi = self.pos[io];
@@ -1278,11 +1302,17 @@ impl World {
             } else {
                 body[io]
             };
+            // Superquadric pairs and walls go into their own list (core/src/world_sq.rs).
+            let sq_on = !shape.is_empty();
+            let sq_i = sq_on && shape[io] != crate::world_sq::NO_SHAPE;
             let mut visit = |q0: usize, q1: usize, back: &mut Lists| {
                 for q in q0..q1 {
                     let jo = s.perm[q] as usize;
                     if bi != crate::world_clump::NO_BODY && body[jo] == bi {
                         // Members of one clump never touch each other.
+                        continue;
+                    }
+                    if sq_on && (sq_i || shape[jo] != crate::world_sq::NO_SHAPE) {
                         continue;
                     }
                     let d = self.pos[jo] - xi;
@@ -1348,6 +1378,9 @@ impl World {
                 );
             }
             // Walls.
+            if sq_i {
+                continue;
+            }
             for (w, wall) in self.walls.iter().enumerate() {
                 let (_, sd) = wall.shape.closest(xi, s.wall_offset[w]);
                 if sd < ri + skin {
@@ -1389,6 +1422,18 @@ impl World {
         }
         back.pair_start.push(back.pair_i.len() as u32);
         back.wall_start.push(back.wall_p.len() as u32);
+        if self.sqs.on() {
+            let perm = core::mem::take(&mut s.perm);
+            let cs = core::mem::take(&mut s.cell_start);
+            let wo = core::mem::take(&mut s.wall_offset);
+            let r = self.sq_rebuild(&perm, &cs, &wo);
+            let s = &mut self.scratch;
+            s.perm = perm;
+            s.cell_start = cs;
+            s.wall_offset = wo;
+            r?;
+        }
+        let s = &mut self.scratch;
         // Mesh walls (core/src/world_mesh.rs): the last step that can fail.
         self.meshes.rebuild(
             &s.perm,
@@ -1433,6 +1478,9 @@ impl World {
         if self.clumps.on() {
             permute(&mut self.clumps.body, perm, &mut s.tmp_u32);
             self.clumps.reindex(&self.id);
+        }
+        if self.sqs.on() {
+            self.sqs.commit(perm, &mut s.tmp_u32);
         }
         self.pos0.clear();
         self.pos0.extend_from_slice(&self.pos);

@@ -294,6 +294,11 @@ impl World {
     /// [`Capacity::walls`](crate::Capacity).
     pub fn add_mesh(&mut self, mesh: TriMesh, material: u32, motion: WallMotion) -> Result<u32> {
         self.materials.get(material)?;
+        if self.sqs.on() {
+            return Err(Error::Unsupported {
+                what: "mesh walls with superquadric particles",
+            });
+        }
         if !(motion.velocity.is_finite() && motion.start.is_finite() && motion.end.is_finite())
             || motion.end < motion.start
         {

@@ -1,0 +1,788 @@
+//! Superquadric particles inside a [`World`] (see `docs/ARCHITECTURE.md`, "Superquadric
+//! particles in the World").
+//!
+//! * **A superquadric is a one-member rigid body.** Its particle row in the world's arrays has
+//!   the shape's **bounding radius** as radius (so the neighbour grid and the Verlet skin test
+//!   work on bounding spheres unchanged) and is the single member, at the centre of mass, of a
+//!   body of [`crate::world_clump`]: orientation, world angular momentum, the closed-form
+//!   principal inertia of [`Superquadric::inertia_per_density`], the integration with
+//!   [`crate::rigid`], energy, hash and checkpoint of the body state are the clump code path.
+//! * **Own contact list.** Every list pair in which either side is a superquadric goes into
+//!   the list kept here (rows by owner, the owner always a superquadric; superquadric pairs once,
+//!   owner the lower new storage index), never into the sphere list, so the SIMD sphere kernel
+//!   and the sphere gather are untouched. Each entry keeps `(a, b)` with `id(a) < id(b)`: `a` is
+//!   body A of [`sq_pair`], so the warm start (A's body frame) and the tangential spring keep
+//!   their orientation across rebuilds (copied, never negated).
+//! * **History per entry** (`hstride = stride + 5` values): the contact law's history
+//!   (`stride` values, tangential spring and EPSD rolling), then the warm start
+//!   `x0_a.x, x0_a.y, x0_a.z, λ` and a flag (1 = valid).
+//! * **Forces.** After the sphere gather, one sequential pass in list order (pairs, then walls)
+//!   runs the narrow phase and the foundation's contact law (`R*` from the curvature radii) and
+//!   adds the force at the contact point to both particles (torque `(p − x) × F` about each
+//!   centre, plus rolling), then the second half kick runs as a separate pass (as with mesh
+//!   walls); the body reduction of the clumps follows.
+//! * **Walls.** Plane and cylinder through [`sq_plane`] / [`sq_cylinder`]; other wall kinds and
+//!   mesh walls are refused at creation ([`Error::Unsupported`]).
+//! * `SqStatus::NotConverged` (pairs) and unconverged cylinder solves are counted
+//!   ([`World::sq_not_converged`]); such a contact contributes no force that step and keeps its
+//!   tangential spring.
+
+use alloc::vec::Vec;
+
+use crate::contact::{contact_force, Cohesion, Geom, Rolling};
+use crate::error::{CapacityKind, Error, Result};
+use crate::hash::Fnv1a;
+use crate::math;
+use crate::rigid::Quat;
+use crate::shape::clump::{ClumpTemplate, MassMethod, Sphere};
+use crate::shape::superquadric::{
+    sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqParams, SqStatus,
+    Superquadric, Warm,
+};
+use crate::vec3::V3;
+use crate::wall::WallShape;
+use crate::world::World;
+use crate::world_clump::ClumpSpec;
+
+/// Shape index of a particle that is not a superquadric.
+pub const NO_SHAPE: u32 = u32::MAX;
+
+/// Extra history values per superquadric entry: warm start (4) and its flag.
+pub(crate) const WARM_LEN: usize = 5;
+
+/// A new superquadric particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SqSpec {
+    /// Index of the shape (order of [`World::enable_superquadrics`]).
+    pub shape: u32,
+    pub position: V3,
+    /// Orientation body → world (renormalised).
+    pub orientation: Quat,
+    pub velocity: V3,
+    /// World angular velocity.
+    pub omega: V3,
+    pub material: u32,
+}
+
+impl SqSpec {
+    /// A superquadric at rest.
+    pub fn at(shape: u32, position: V3, orientation: Quat, material: u32) -> SqSpec {
+        SqSpec {
+            shape,
+            position,
+            orientation,
+            velocity: V3::ZERO,
+            omega: V3::ZERO,
+            material,
+        }
+    }
+}
+
+/// The superquadric contact list (rows by owner in storage order).
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(crate) struct SqLists {
+    pub(crate) start: Vec<u32>,
+    /// Body A (lower id) and B of each pair, storage indices.
+    pub(crate) a: Vec<u32>,
+    pub(crate) b: Vec<u32>,
+    pub(crate) hist: Vec<f64>,
+    pub(crate) wall_start: Vec<u32>,
+    pub(crate) wall_p: Vec<u32>,
+    pub(crate) wall_w: Vec<u32>,
+    pub(crate) wall_hist: Vec<f64>,
+}
+
+impl SqLists {
+    fn reserve(&mut self, n: usize, pairs: usize, walls: usize, hs: usize) {
+        fn res<T>(v: &mut Vec<T>, cap: usize) {
+            if v.capacity() < cap {
+                v.reserve_exact(cap - v.len());
+            }
+        }
+        res(&mut self.start, n + 1);
+        res(&mut self.a, pairs);
+        res(&mut self.b, pairs);
+        res(&mut self.hist, pairs * hs);
+        res(&mut self.wall_start, n + 1);
+        res(&mut self.wall_p, walls);
+        res(&mut self.wall_w, walls);
+        res(&mut self.wall_hist, walls * hs);
+    }
+    fn clear(&mut self) {
+        self.start.clear();
+        self.a.clear();
+        self.b.clear();
+        self.hist.clear();
+        self.wall_start.clear();
+        self.wall_p.clear();
+        self.wall_w.clear();
+        self.wall_hist.clear();
+    }
+}
+
+/// Superquadric shapes, the per-particle shape tag and the contact list.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub(crate) struct Sqs {
+    pub(crate) shapes: Vec<Superquadric>,
+    pub(crate) params: SqParams,
+    /// Per particle (storage order): its shape or [`NO_SHAPE`]. Empty when off.
+    pub(crate) shape_of: Vec<u32>,
+    pub(crate) lists: SqLists,
+    /// Pair solves that did not converge (counted, no force that step).
+    pub(crate) not_converged: u64,
+    /// Cylinder-wall solves that did not converge.
+    pub(crate) wall_not_converged: u64,
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub(crate) back: SqLists,
+}
+
+impl Sqs {
+    #[inline(always)]
+    pub(crate) fn on(&self) -> bool {
+        !self.shapes.is_empty()
+    }
+
+    pub(crate) fn reserve(&mut self, n: usize, pairs: usize, walls: usize, stride: usize) {
+        let hs = stride + WARM_LEN;
+        self.shape_of
+            .reserve_exact(n.saturating_sub(self.shape_of.len()));
+        self.lists.reserve(n, pairs, walls, hs);
+        self.back.reserve(n, pairs, walls, hs);
+        if self.lists.start.is_empty() {
+            self.lists.start.push(0);
+            self.lists.wall_start.push(0);
+        }
+    }
+
+    pub(crate) fn hash_into(&self, h: &mut Fnv1a) {
+        if !self.on() {
+            return;
+        }
+        h.u64(self.shapes.len() as u64);
+        for s in &self.shapes {
+            h.v3(s.half_axes());
+            let (n1, n2) = s.exponents();
+            h.f64(n1);
+            h.f64(n2);
+        }
+        h.f64(self.params.tol);
+        h.u32(self.params.max_iter);
+        h.f64(self.params.radius_cap);
+        for &s in &self.shape_of {
+            h.u32(s);
+        }
+        let l = &self.lists;
+        h.u64(l.a.len() as u64);
+        for k in 0..l.a.len() {
+            h.u32(l.a[k]);
+            h.u32(l.b[k]);
+        }
+        for &x in &l.hist {
+            h.f64(x);
+        }
+        h.u64(l.wall_p.len() as u64);
+        for k in 0..l.wall_p.len() {
+            h.u32(l.wall_p[k]);
+            h.u32(l.wall_w[k]);
+        }
+        for &x in &l.wall_hist {
+            h.f64(x);
+        }
+        h.u64(self.not_converged);
+        h.u64(self.wall_not_converged);
+    }
+
+    /// Check a deserialised state against `n` particles and `walls` walls.
+    pub(crate) fn validate(
+        &self,
+        n: usize,
+        walls: usize,
+        stride: usize,
+    ) -> core::result::Result<(), &'static str> {
+        if !self.on() {
+            return if self.shape_of.is_empty() && self.lists.a.is_empty() {
+                Ok(())
+            } else {
+                Err("checkpoint superquadrics (state without shapes)")
+            };
+        }
+        let l = &self.lists;
+        let hs = stride + WARM_LEN;
+        let ns = self.shapes.len() as u32;
+        if self.shape_of.len() != n
+            || self.shape_of.iter().any(|&s| s != NO_SHAPE && s >= ns)
+            || l.start.len() != n + 1
+            || l.wall_start.len() != n + 1
+            || l.a.len() != l.b.len()
+            || l.hist.len() != l.a.len() * hs
+            || l.wall_p.len() != l.wall_w.len()
+            || l.wall_hist.len() != l.wall_p.len() * hs
+            || l.a.iter().chain(l.b.iter()).any(|&i| i as usize >= n)
+            || l.wall_p.iter().any(|&i| i as usize >= n)
+            || l.wall_w.iter().any(|&w| w as usize >= walls)
+            || l.start.windows(2).any(|w| w[0] > w[1])
+            || l.wall_start.windows(2).any(|w| w[0] > w[1])
+            || l.start[n] as usize != l.a.len()
+            || l.wall_start[n] as usize != l.wall_p.len()
+            || l.hist
+                .iter()
+                .chain(l.wall_hist.iter())
+                .any(|x| !x.is_finite())
+        {
+            return Err("checkpoint superquadric list");
+        }
+        Ok(())
+    }
+}
+
+/// Refuse wall kinds the superquadric narrow phase does not handle.
+pub(crate) fn check_wall_shape(shape: &WallShape) -> Result<()> {
+    match shape {
+        WallShape::Plane { .. } | WallShape::Cylinder { .. } => Ok(()),
+        WallShape::Rect { .. } => Err(Error::Unsupported {
+            what: "a rect wall in a world with superquadric particles (superquadrics collide \
+                   with plane and cylinder walls only)",
+        }),
+        WallShape::Disk { .. } => Err(Error::Unsupported {
+            what: "a disk wall in a world with superquadric particles (superquadrics collide \
+                   with plane and cylinder walls only)",
+        }),
+    }
+}
+
+/// Result of one superquadric contact for the force pass.
+struct Hit {
+    point: V3,
+    normal: V3,
+    delta: f64,
+    r_star: f64,
+}
+
+impl World {
+    /// Switch superquadric particles on: register the shapes and reserve room for `max_bodies`
+    /// of them; `params` is the narrow-phase speed/accuracy knob. Once per world, before any
+    /// superquadric is added. Refused: no shape, a bounding radius above `max_radius`, clumps
+    /// already on (not combined yet), mesh walls, rect or disk walls (also added later),
+    /// [`crate::ExitPolicy::Remove`], Hertz with [`CurvatureRadius::Skip`].
+    pub fn enable_superquadrics(
+        &mut self,
+        shapes: &[Superquadric],
+        max_bodies: u32,
+        params: SqParams,
+    ) -> Result<()> {
+        if self.sqs.on() || self.clumps.on() {
+            return Err(Error::Unsupported {
+                what: "enable_superquadrics twice or together with clumps (one body kind per \
+                       world for now)",
+            });
+        }
+        if shapes.is_empty() {
+            return Err(Error::InvalidParameter {
+                what: "number of superquadric shapes",
+                value: 0.0,
+                valid: ">= 1",
+            });
+        }
+        let params = SqParams::new(
+            params.tol,
+            params.max_iter,
+            params.curvature,
+            params.radius_cap,
+        )?;
+        if params.curvature == CurvatureRadius::Skip
+            && self.cfg.contact.normal == crate::contact::NormalModel::Hertz
+        {
+            return Err(Error::Unsupported {
+                what: "Hertz contacts with superquadric curvature = skip (Hertz needs the \
+                       curvature radius: use gaussian or mean, or a Hooke normal law)",
+            });
+        }
+        if !self.meshes.walls.is_empty() {
+            return Err(Error::Unsupported {
+                what: "mesh walls with superquadric particles",
+            });
+        }
+        for w in &self.walls {
+            check_wall_shape(&w.shape)?;
+        }
+        let mut templates = Vec::with_capacity(shapes.len());
+        for s in shapes {
+            let br = s.bounding_radius();
+            templates.push(ClumpTemplate {
+                members: alloc::vec![Sphere {
+                    centre: V3::ZERO,
+                    radius: br,
+                }],
+                volume: s.volume(),
+                inertia_per_density: s.inertia_per_density(),
+                com_input: V3::ZERO,
+                to_input: Quat::IDENTITY,
+                bounding_radius: br,
+                method: MassMethod::Exact,
+            });
+        }
+        self.enable_clumps(&templates, max_bodies)?;
+        let c = self.cfg.capacity;
+        let mut s = Sqs {
+            shapes: shapes.to_vec(),
+            params,
+            ..Default::default()
+        };
+        s.reserve(
+            c.particles as usize,
+            c.pairs as usize,
+            c.wall_contacts as usize,
+            self.stride as usize,
+        );
+        s.shape_of.resize(self.len(), NO_SHAPE);
+        s.lists.start.resize(self.len() + 1, 0);
+        s.lists.wall_start.resize(self.len() + 1, 0);
+        self.sqs = s;
+        self.lists_valid = false;
+        self.forces_valid = false;
+        Ok(())
+    }
+
+    /// Add a superquadric particle; returns its id. Its body index is
+    /// [`World::clump_count`]` − 1` afterwards (the clump accessors give its state).
+    pub fn add_superquadric(&mut self, s: SqSpec) -> Result<u32> {
+        if !self.sqs.on() {
+            return Err(Error::Unsupported {
+                what: "add_superquadric before enable_superquadrics (register the shapes first)",
+            });
+        }
+        let id = self.next_id;
+        self.add_clump(ClumpSpec {
+            template: s.shape,
+            position: s.position,
+            orientation: s.orientation,
+            velocity: s.velocity,
+            omega: s.omega,
+            material: s.material,
+        })?;
+        let i = self.len() - 1;
+        self.sqs.shape_of[i] = s.shape;
+        Ok(id)
+    }
+
+    /// Superquadric pair solves that did not converge (no force that step), and cylinder-wall
+    /// solves that did not converge.
+    pub fn sq_not_converged(&self) -> (u64, u64) {
+        (self.sqs.not_converged, self.sqs.wall_not_converged)
+    }
+
+    /// Shape of each particle (storage order; [`NO_SHAPE`] for a sphere). Empty when off.
+    pub fn particle_shapes(&self) -> &[u32] {
+        &self.sqs.shape_of
+    }
+
+    /// The registered superquadric shapes.
+    pub fn sq_shapes(&self) -> &[Superquadric] {
+        &self.sqs.shapes
+    }
+
+    /// Orientation of particle `i` (storage index): its body's for a superquadric, identity
+    /// for a sphere.
+    #[inline]
+    fn sq_orientation(&self, i: usize) -> Quat {
+        let b = self.clumps.body[i];
+        if b == crate::world_clump::NO_BODY {
+            Quat::IDENTITY
+        } else {
+            self.clumps.q[b as usize]
+        }
+    }
+
+    /// Build the superquadric list into the back buffer (called by the rebuild after the sphere
+    /// list; `perm` new → old index, `cell_of`/`cell_start` the new grid). No state changes;
+    /// a capacity error leaves everything as it was.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn sq_rebuild(
+        &mut self,
+        perm: &[u32],
+        cell_start: &[u32],
+        wall_offset: &[V3],
+    ) -> Result<()> {
+        let stride = self.stride as usize;
+        let hs = stride + WARM_LEN;
+        let skin = self.cfg.skin;
+        let grid = self.grid;
+        let cap_pairs = self.cfg.capacity.pairs as usize;
+        let cap_walls = self.cfg.capacity.wall_contacts as usize;
+        let n_new = perm.len();
+        let mut back = core::mem::take(&mut self.sqs.back);
+        back.clear();
+        let old = &self.sqs.lists;
+        let shape = &self.sqs.shape_of;
+        let mut needed_pairs = 0usize;
+        let mut needed_walls = 0usize;
+        let mut r = Ok(());
+        for p in 0..n_new {
+            let io = perm[p] as usize;
+            back.start.push(back.a.len() as u32);
+            back.wall_start.push(back.wall_p.len() as u32);
+            if shape[io] == NO_SHAPE {
+                continue;
+            }
+            let xi = self.pos[io];
+            let ri = self.radius[io];
+            let cc = grid.coords(xi);
+            // All 27 cells: the owner is the superquadric (for sq–sq pairs, the lower new index).
+            for dz in -1i32..=1 {
+                for dy in -1i32..=1 {
+                    for dx in -1i32..=1 {
+                        let (x, y, z) = (cc.0 as i32 + dx, cc.1 as i32 + dy, cc.2 as i32 + dz);
+                        if x < 0
+                            || y < 0
+                            || z < 0
+                            || x >= grid.nx as i32
+                            || y >= grid.ny as i32
+                            || z >= grid.nz as i32
+                        {
+                            continue;
+                        }
+                        let cn = grid.index((x as u32, y as u32, z as u32)) as usize;
+                        for q in cell_start[cn] as usize..cell_start[cn + 1] as usize {
+                            if q == p {
+                                continue;
+                            }
+                            let jo = perm[q] as usize;
+                            if shape[jo] != NO_SHAPE && q < p {
+                                continue;
+                            }
+                            let d = self.pos[jo] - xi;
+                            let cut = ri + self.radius[jo] + skin;
+                            if d.norm2() >= cut * cut {
+                                continue;
+                            }
+                            needed_pairs += 1;
+                            if back.a.len() >= cap_pairs {
+                                continue;
+                            }
+                            let (a, b) = if self.id[io] < self.id[jo] {
+                                (p, q)
+                            } else {
+                                (q, p)
+                            };
+                            back.a.push(a as u32);
+                            back.b.push(b as u32);
+                            // Carry history: the old entry sits in io's or jo's old row.
+                            let mut found = false;
+                            for row in [io, jo] {
+                                let other = if row == io { jo } else { io };
+                                let (k0, k1) =
+                                    (old.start[row] as usize, old.start[row + 1] as usize);
+                                for k in k0..k1 {
+                                    let (oa, ob) = (old.a[k] as usize, old.b[k] as usize);
+                                    if (oa == row && ob == other) || (ob == row && oa == other) {
+                                        back.hist
+                                            .extend_from_slice(&old.hist[k * hs..(k + 1) * hs]);
+                                        found = true;
+                                        break;
+                                    }
+                                }
+                                if found {
+                                    break;
+                                }
+                            }
+                            if !found {
+                                back.hist.extend(core::iter::repeat_n(0.0, hs));
+                            }
+                        }
+                    }
+                }
+            }
+            for (w, wall) in self.walls.iter().enumerate() {
+                let (_, sd) = wall.shape.closest(xi, wall_offset[w]);
+                if sd < ri + skin {
+                    needed_walls += 1;
+                    if back.wall_p.len() >= cap_walls {
+                        continue;
+                    }
+                    back.wall_p.push(p as u32);
+                    back.wall_w.push(w as u32);
+                    let (k0, k1) = (old.wall_start[io] as usize, old.wall_start[io + 1] as usize);
+                    let mut found = false;
+                    for k in k0..k1 {
+                        if old.wall_w[k] as usize == w {
+                            back.wall_hist
+                                .extend_from_slice(&old.wall_hist[k * hs..(k + 1) * hs]);
+                            found = true;
+                            break;
+                        }
+                    }
+                    if !found {
+                        back.wall_hist.extend(core::iter::repeat_n(0.0, hs));
+                    }
+                }
+            }
+        }
+        back.start.push(back.a.len() as u32);
+        back.wall_start.push(back.wall_p.len() as u32);
+        if needed_pairs > cap_pairs {
+            r = Err(Error::Capacity {
+                kind: CapacityKind::Pairs,
+                capacity: cap_pairs as u64,
+                needed: needed_pairs as u64,
+            });
+        } else if needed_walls > cap_walls {
+            r = Err(Error::Capacity {
+                kind: CapacityKind::WallContacts,
+                capacity: cap_walls as u64,
+                needed: needed_walls as u64,
+            });
+        }
+        self.sqs.back = back;
+        r
+    }
+}
+
+impl Sqs {
+    /// After a successful rebuild: permute the tags, swap in the new list.
+    pub(crate) fn commit(&mut self, perm: &[u32], tmp: &mut Vec<u32>) {
+        let s = self;
+        tmp.clear();
+        for &p in perm {
+            tmp.push(s.shape_of[p as usize]);
+        }
+        core::mem::swap(&mut s.shape_of, tmp);
+        core::mem::swap(&mut s.lists, &mut s.back);
+    }
+}
+
+impl World {
+    /// The force pass of the superquadric list (sequential, list order: pairs, then walls):
+    /// narrow phase, contact law, forces and torques added to both particles. `dt_hist` as in
+    /// the sphere pass. Returns an excessive-overlap error naming the first offending contact.
+    pub(crate) fn sq_forces(&mut self, dt_hist: f64) -> Result<()> {
+        let stride = self.stride as usize;
+        let hs = stride + WARM_LEN;
+        let hl = self.cfg.contact.history_len();
+        let model = self.cfg.contact;
+        let lim = self.cfg.timestep.max_overlap_fraction;
+        let params = self.sqs.params;
+        let mut lists = core::mem::take(&mut self.sqs.lists);
+        let mut bad: Option<Error> = None;
+        let mut nc = 0u64;
+        let mut wnc = 0u64;
+        for k in 0..lists.a.len() {
+            let (a, b) = (lists.a[k] as usize, lists.b[k] as usize);
+            let h = &mut lists.hist[k * hs..(k + 1) * hs];
+            let shape = |i: usize| -> Superquadric {
+                let s = self.sqs.shape_of[i];
+                if s == NO_SHAPE {
+                    Superquadric::sphere(self.radius[i]).unwrap_or(self.sqs.shapes[0])
+                } else {
+                    self.sqs.shapes[s as usize]
+                }
+            };
+            let (sa, sb) = (shape(a), shape(b));
+            let pa = Pose::new(self.pos[a], self.sq_orientation(a));
+            let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+            let warm = if h[stride + 4] == 1.0 {
+                Some(Warm {
+                    x0_a: V3::new(h[stride], h[stride + 1], h[stride + 2]),
+                    lambda: h[stride + 3],
+                })
+            } else {
+                None
+            };
+            let o = sq_pair(&sa, &pa, &sb, &pb, warm, &params);
+            let hit = match o.status {
+                SqStatus::NotConverged => {
+                    nc += 1;
+                    h[stride + 4] = 0.0;
+                    continue;
+                }
+                SqStatus::SeparatedPrecheck => {
+                    h[stride + 4] = 0.0;
+                    None
+                }
+                SqStatus::Separated | SqStatus::SeparatedWarm => {
+                    set_warm(h, stride, o.warm);
+                    None
+                }
+                SqStatus::Contact => {
+                    set_warm(h, stride, o.warm);
+                    o.contact.map(|c| Hit {
+                        point: c.point,
+                        normal: c.normal,
+                        delta: c.overlap,
+                        r_star: c.radius_eff,
+                    })
+                }
+            };
+            let Some(c) = hit else {
+                for x in h[..stride].iter_mut() {
+                    *x = 0.0;
+                }
+                continue;
+            };
+            let (ra, rb) = (self.radius[a], self.radius[b]);
+            if c.delta > lim * math::min(ra, rb) && bad.is_none() {
+                bad = Some(Error::ExcessiveOverlap {
+                    id: self.id[a],
+                    other: Some(self.id[b]),
+                    wall: None,
+                    overlap: c.delta,
+                    radius: math::min(ra, rb),
+                    limit: lim,
+                });
+            }
+            let (ma, mb) = (self.mass[a], self.mass[b]);
+            let r_star = if c.r_star.is_finite() && c.r_star > 0.0 {
+                c.r_star
+            } else {
+                ra * rb / (ra + rb)
+            };
+            let i_roll = if model.rolling == Rolling::ElasticPlastic {
+                let x = 1.4 * ma * ra * ra;
+                let y = 1.4 * mb * rb * rb;
+                x * y / (x + y)
+            } else {
+                0.0
+            };
+            let area = if model.cohesion == Cohesion::Sjkr {
+                2.0 * math::PI * r_star * c.delta
+            } else {
+                0.0
+            };
+            let g = Geom {
+                n: c.normal,
+                delta: c.delta,
+                r_star,
+                m_star: ma * mb / (ma + mb),
+                i_roll,
+                area,
+            };
+            let (da, db) = (c.point - self.pos[a], c.point - self.pos[b]);
+            let va = self.vel[a] + self.omega[a].cross(da);
+            let vb = self.vel[b] + self.omega[b].cross(db);
+            let co = self.materials.coeffs(self.material[a], self.material[b]);
+            let out = contact_force(
+                &model,
+                co,
+                &g,
+                vb - va,
+                self.omega[a] - self.omega[b],
+                &mut h[..hl],
+                dt_hist,
+            );
+            self.force[a] += out.force;
+            self.torque[a] += da.cross(out.force) + out.roll;
+            self.force[b] -= out.force;
+            self.torque[b] += db.cross(-out.force) - out.roll;
+        }
+        let mut wall_force = core::mem::take(&mut self.scratch.wall_force);
+        for k in 0..lists.wall_p.len() {
+            let (p, w) = (lists.wall_p[k] as usize, lists.wall_w[k] as usize);
+            let h = &mut lists.wall_hist[k * hs..(k + 1) * hs];
+            let sh = self.sqs.shapes[self.sqs.shape_of[p] as usize];
+            let pose = Pose::new(self.pos[p], self.sq_orientation(p));
+            let off = self.scratch.wall_offset[w];
+            let wc = match self.walls[w].shape {
+                WallShape::Plane { point, normal } => {
+                    sq_plane(&sh, &pose, point + off, normal, &params)
+                }
+                WallShape::Cylinder {
+                    base,
+                    axis,
+                    radius,
+                    length,
+                } => {
+                    let base = base + off;
+                    let d = self.pos[p] - base;
+                    let rho = (d - axis * d.dot(axis)).norm();
+                    let side = if rho < radius {
+                        CylinderSide::Inside
+                    } else {
+                        CylinderSide::Outside
+                    };
+                    let o = sq_cylinder(&sh, &pose, base, axis, radius, side, &params);
+                    if !o.converged {
+                        wnc += 1;
+                        continue;
+                    }
+                    o.contact.filter(|c| {
+                        let s = (c.point - base).dot(axis);
+                        (0.0..=length).contains(&s)
+                    })
+                }
+                // Refused at creation (check_wall_shape).
+                WallShape::Rect { .. } | WallShape::Disk { .. } => None,
+            };
+            let Some(c) = wc else {
+                for x in h[..stride].iter_mut() {
+                    *x = 0.0;
+                }
+                continue;
+            };
+            let r = self.radius[p];
+            if c.overlap > lim * r && bad.is_none() {
+                bad = Some(Error::ExcessiveOverlap {
+                    id: self.id[p],
+                    other: None,
+                    wall: Some(w as u32),
+                    overlap: c.overlap,
+                    radius: r,
+                    limit: lim,
+                });
+            }
+            let m = self.mass[p];
+            let r_star = if c.radius.is_finite() && c.radius > 0.0 {
+                c.radius
+            } else {
+                r
+            };
+            let area = if model.cohesion == Cohesion::Sjkr {
+                2.0 * math::PI * r_star * c.overlap
+            } else {
+                0.0
+            };
+            let g = Geom {
+                n: c.normal,
+                delta: c.overlap,
+                r_star,
+                m_star: m,
+                i_roll: 1.4 * m * r * r,
+                area,
+            };
+            let dp = c.point - self.pos[p];
+            let vp = self.vel[p] + self.omega[p].cross(dp);
+            let vw = self.scratch.wall_velocity[w];
+            let co = self
+                .materials
+                .coeffs(self.material[p], self.walls[w].material);
+            let out = contact_force(
+                &model,
+                co,
+                &g,
+                vw - vp,
+                self.omega[p],
+                &mut h[..hl],
+                dt_hist,
+            );
+            self.force[p] += out.force;
+            self.torque[p] += dp.cross(out.force) + out.roll;
+            wall_force[w] -= out.force;
+        }
+        self.scratch.wall_force = wall_force;
+        self.sqs.lists = lists;
+        self.sqs.not_converged += nc;
+        self.sqs.wall_not_converged += wnc;
+        match bad {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+fn set_warm(h: &mut [f64], stride: usize, w: Warm) {
+    h[stride] = w.x0_a.x;
+    h[stride + 1] = w.x0_a.y;
+    h[stride + 2] = w.x0_a.z;
+    h[stride + 3] = w.lambda;
+    h[stride + 4] = 1.0;
+}

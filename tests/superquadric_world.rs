@@ -1,0 +1,659 @@
+//! Superquadric particles in the World (core/src/world_sq.rs): the sphere limit against the
+//! sphere path (Chung & Ooi 1–3), an ellipsoid and a cube-like body at rest on a plane, a
+//! tilted ellipsoid falling onto its flat side, pair symmetry, momentum conservation,
+//! determinism and the refusals.
+mod common;
+use common::*;
+use tsubu_core::rigid::Quat;
+use tsubu_core::shape::superquadric::{sq_plane, Pose, SqParams, Superquadric};
+use tsubu_core::*;
+
+struct Impact {
+    delta_max: f64,
+    force_max: f64,
+    duration: f64,
+    rebound: f64,
+}
+
+/// The set-up of tests/chung_ooi.rs (two spheres head-on at ±v, or one onto a rigid plane at
+/// x = 0), with the spheres either plain particles or superquadrics n1 = n2 = 2, a = b = c = r.
+fn impact(m: Material, r: f64, v: f64, e: f64, damping: Damping, wall: bool, sq: bool) -> Impact {
+    let model = ContactModel {
+        damping,
+        ..hertz_elastic()
+    };
+    let mstar =
+        if wall { 1.0 } else { 0.5 } * m.density * 4.0 / 3.0 * core::f64::consts::PI * r * r * r;
+    let cfg_e = m.youngs_modulus
+        / (if wall { 1.0 } else { 2.0 } * (1.0 - m.poisson_ratio * m.poisson_ratio));
+    let rstar = if wall { r } else { 0.5 * r };
+    let tc = 2.9432752 * timestep::hertz_max_overlap(cfg_e, rstar, mstar, v) / v;
+    let dt = tc / 4000.0;
+    let mut w = world(dt, r, 20.0 * r, 2, model, pair(e, 0.0), m);
+    if sq {
+        w.enable_superquadrics(&[Superquadric::sphere(r).unwrap()], 2, SqParams::default())
+            .unwrap();
+    }
+    let gap = 1e-3 * r;
+    let mut ids = vec![];
+    let mut add = |w: &mut World, x: V3, vx: f64| {
+        if sq {
+            ids.push(
+                w.add_superquadric(SqSpec {
+                    velocity: V3::new(vx, 0.0, 0.0),
+                    ..SqSpec::at(0, x, Quat::IDENTITY, 0)
+                })
+                .unwrap(),
+            );
+        } else {
+            ids.push(
+                w.add_particle(ParticleSpec {
+                    velocity: V3::new(vx, 0.0, 0.0),
+                    ..ParticleSpec::at(x, r, 0)
+                })
+                .unwrap(),
+            );
+        }
+    };
+    if wall {
+        let rigid = w.add_material(Material::rigid()).unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: V3::ZERO,
+                normal: V3::X,
+            },
+            material: rigid,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+        add(&mut w, V3::new(r + gap, 0.0, 0.0), -v);
+    } else {
+        for s in [-1.0, 1.0] {
+            add(&mut w, V3::new(s * (r + 0.5 * gap), 0.0, 0.0), -s * v);
+        }
+    }
+    let overlap = |w: &World| -> f64 {
+        if wall {
+            r - w.positions()[0].x
+        } else {
+            let p = w.positions();
+            2.0 * r - (p[1] - p[0]).norm()
+        }
+    };
+    let mut dmax = 0.0f64;
+    let mut fmax = 0.0f64;
+    let mut t_in = None;
+    let mut t_out = None;
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        let d = overlap(&w);
+        if d > 0.0 {
+            if t_in.is_none() {
+                t_in = Some(w.time());
+            }
+            dmax = dmax.max(d);
+            fmax = fmax.max(w.forces()[0].x.abs());
+        } else if t_in.is_some() && t_out.is_none() {
+            t_out = Some(w.time());
+            break;
+        }
+    }
+    let duration = t_out.expect("contact ended") - t_in.expect("contact began");
+    let i = w.index_of(ids[0]).unwrap();
+    let rebound = w.velocities()[i].x.abs() / v;
+    if sq {
+        assert_eq!(w.sq_not_converged(), (0, 0));
+    }
+    Impact {
+        delta_max: dmax,
+        force_max: fmax,
+        duration,
+        rebound,
+    }
+}
+
+/// Compare the superquadric sphere with the sphere path (0.5 %) and with the paper's numbers
+/// (1 %, as tests/chung_ooi.rs).
+fn check(sp: &Impact, sq: &Impact, table: Option<(f64, f64, f64)>) {
+    for (name, a, b) in [
+        ("delta_max", sq.delta_max, sp.delta_max),
+        ("F_max", sq.force_max, sp.force_max),
+        ("t_c", sq.duration, sp.duration),
+        ("rebound", sq.rebound, sp.rebound),
+    ] {
+        println!(
+            "{name}: superquadric {a:.6e}, sphere {b:.6e}, rel {:.2e}",
+            rel(a, b)
+        );
+        assert!(rel(a, b) < 0.005, "{name}: superquadric {a} vs sphere {b}");
+    }
+    if let Some((d, f, t)) = table {
+        assert!(
+            rel(sq.delta_max, d) < 0.01,
+            "delta_max {} vs {d}",
+            sq.delta_max
+        );
+        assert!(rel(sq.force_max, f) < 0.01, "F_max {} vs {f}", sq.force_max);
+        assert!(rel(sq.duration, t) < 0.01, "t_c {} vs {t}", sq.duration);
+    }
+}
+
+#[test]
+fn sphere_limit_chung_ooi_test1_two_spheres_head_on() {
+    for (m, d, f, t) in [
+        (
+            Material::new(4.8e10, 0.20, 2800.0),
+            274.11e-6,
+            10.697e3,
+            40.34e-6,
+        ),
+        (
+            Material::new(2.0e10, 0.25, 2500.0),
+            368.30e-6,
+            7.108e3,
+            54.20e-6,
+        ),
+    ] {
+        let sp = impact(m, 0.01, 10.0, 1.0, Damping::Unclipped, false, false);
+        let sq = impact(m, 0.01, 10.0, 1.0, Damping::Unclipped, false, true);
+        check(&sp, &sq, Some((d, f, t)));
+        assert!((sq.rebound - 1.0).abs() < 1e-4, "rebound {}", sq.rebound);
+    }
+}
+
+#[test]
+fn sphere_limit_chung_ooi_test2_sphere_on_rigid_wall() {
+    for (m, d, f, t) in [
+        (
+            Material::new(7.0e10, 0.30, 2699.0),
+            49.72e-6,
+            11.370e3,
+            731.7e-6,
+        ),
+        (
+            Material::new(4.0e10, 0.35, 1800.0),
+            52.12e-6,
+            7.233e3,
+            767.1e-6,
+        ),
+    ] {
+        let sp = impact(m, 0.1, 0.2, 1.0, Damping::Unclipped, true, false);
+        let sq = impact(m, 0.1, 0.2, 1.0, Damping::Unclipped, true, true);
+        check(&sp, &sq, Some((d, f, t)));
+    }
+}
+
+#[test]
+fn sphere_limit_chung_ooi_test3_restitution() {
+    let m = Material::new(3.8e11, 0.23, 4000.0);
+    for e in [0.2, 0.6, 1.0] {
+        let sp = impact(m, 2.5e-3, 3.9, e, Damping::Unclipped, true, false);
+        let sq = impact(m, 2.5e-3, 3.9, e, Damping::Unclipped, true, true);
+        check(&sp, &sq, None);
+        assert!(
+            (sq.rebound - e).abs() < 0.005,
+            "e {e}: rebound {}",
+            sq.rebound
+        );
+    }
+    for (e, expect) in [(0.2, 0.3249), (0.8, 0.8081)] {
+        let sp = impact(m, 2.5e-3, 3.9, e, Damping::Clipped, true, false);
+        let sq = impact(m, 2.5e-3, 3.9, e, Damping::Clipped, true, true);
+        check(&sp, &sq, None);
+        assert!(
+            (sq.rebound - expect).abs() < 0.005,
+            "e {e}: clipped rebound {} vs {expect}",
+            sq.rebound
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rest on a plane
+
+const E: f64 = 1e8;
+const NU: f64 = 0.3;
+const RHO: f64 = 2500.0;
+
+/// A world with gravity, a rigid floor at z = 0 and one superquadric of `shape`; with
+/// `mu_r > 0` elastic-plastic rolling resistance (Ai et al. model C), which takes the energy
+/// out of the rocking of a body that rolls without slipping on its single contact point.
+fn on_floor(shape: Superquadric, z: f64, q: Quat, dt: f64, mu_r: f64) -> World {
+    let rb = shape.bounding_radius();
+    let mut cfg = WorldConfig::new(
+        dt,
+        V3::new(-10.0 * rb, -10.0 * rb, -rb),
+        V3::new(10.0 * rb, 10.0 * rb, 10.0 * rb),
+        rb,
+        4,
+    );
+    cfg.skin = 0.2 * rb;
+    if mu_r > 0.0 {
+        cfg.contact.rolling = Rolling::ElasticPlastic;
+    }
+    cfg.default_pair = PairProps {
+        restitution: 0.3,
+        friction: 0.5,
+        rolling_friction: mu_r,
+        ..PairProps::default()
+    };
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    let rigid = w.add_material(Material::rigid()).unwrap();
+    w.add_wall(Wall {
+        shape: WallShape::Plane {
+            point: V3::ZERO,
+            normal: V3::Z,
+        },
+        material: rigid,
+        motion: WallMotion::default(),
+    })
+    .unwrap();
+    w.enable_superquadrics(&[shape], 4, SqParams::default())
+        .unwrap();
+    w.add_superquadric(SqSpec::at(0, V3::new(0.0, 0.0, z), q, 0))
+        .unwrap();
+    w
+}
+
+/// Static Hertz overlap of weight `mg` on a rigid plane with curvature radius `r`.
+fn hertz_static(mg: f64, r: f64) -> f64 {
+    let es = E / (1.0 - NU * NU);
+    (3.0 * mg / (4.0 * es * r.sqrt())).powf(2.0 / 3.0)
+}
+
+/// Angle between the body axis `axis` and the world vertical (degrees, 0 … 90).
+fn tilt_deg(q: Quat, axis: V3) -> f64 {
+    q.rotate(axis).z.abs().min(1.0).acos().to_degrees()
+}
+
+#[test]
+fn ellipsoid_rests_on_its_flat_side_at_height_c() {
+    let (a, b, c) = (2e-3, 1.5e-3, 1e-3);
+    let s = Superquadric::new(a, b, c, 2.0, 2.0).unwrap();
+    let mut w = on_floor(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0);
+    w.run(40_000).unwrap();
+    let m = w.clump_masses()[0];
+    let delta = hertz_static(m * 9.81, a * b / c);
+    let z = w.clump_positions()[0].z;
+    let err = (z - (c - delta)).abs();
+    println!("ellipsoid rest: z = {z:.12e}, c - delta = {:.12e}, delta = {delta:.3e}, err/delta = {:.2e}", c - delta, err / delta);
+    assert!(err < 0.01 * delta, "z {z} vs {} (delta {delta})", c - delta);
+    assert!(w.clump_velocities()[0].norm() < 1e-5);
+    assert!(tilt_deg(w.clump_orientations()[0], V3::Z) < 1e-3);
+    assert_eq!(w.sq_not_converged(), (0, 0));
+}
+
+#[test]
+fn tilted_ellipsoid_falls_onto_its_flat_side() {
+    let (a, b, c) = (2e-3, 1.5e-3, 1e-3);
+    let s = Superquadric::new(a, b, c, 2.0, 2.0).unwrap();
+    // Shortest axis tilted 35° about the longest axis: it rocks over the b-c profile; the
+    // rolling resistance takes the energy out (without it a body rolling without slipping on
+    // one contact point rocks on; with a skew tilt it also spins about the vertical, which no
+    // slot of the contact law resists).
+    let ang = 35f64.to_radians();
+    let q = Quat {
+        w: (0.5 * ang).cos(),
+        x: (0.5 * ang).sin(),
+        y: 0.0,
+        z: 0.0,
+    };
+    let mut w = on_floor(s, 1.8e-3, q, 2e-6, 0.01);
+    let t0 = tilt_deg(w.clump_orientations()[0], V3::Z);
+    w.run(300_000).unwrap();
+    let t1 = tilt_deg(w.clump_orientations()[0], V3::Z);
+    let z = w.clump_positions()[0].z;
+    println!("tilted ellipsoid: tilt {t0:.2} deg -> {t1:.4} deg, z = {z:.9e}");
+    assert!(t1 < 2.0, "final tilt of the shortest axis {t1} deg");
+    assert!((z - c).abs() < 1e-3 * c, "centre height {z}");
+    assert!(w.clump_velocities()[0].norm() < 1e-6);
+}
+
+#[test]
+fn cube_like_body_rests_on_a_face() {
+    let h = 1e-3;
+    let s = Superquadric::new(h, h, h, 8.0, 8.0).unwrap();
+    let ang = 10f64.to_radians();
+    let q = Quat {
+        w: (0.5 * ang).cos(),
+        x: (0.5 * ang).sin(),
+        y: 0.0,
+        z: 0.0,
+    };
+    let mut w = on_floor(s, 1.4e-3, q, 2e-6, 0.02);
+    w.run(60_000).unwrap();
+    let m = w.clump_masses()[0];
+    let rcap = SqParams::default().radius_cap * s.bounding_radius();
+    let delta = hertz_static(m * 9.81, rcap);
+    let z = w.clump_positions()[0].z;
+    let qf = w.clump_orientations()[0];
+    let tilt = tilt_deg(qf, V3::Z)
+        .min(tilt_deg(qf, V3::X))
+        .min(tilt_deg(qf, V3::Y));
+    let wall = sq_plane(
+        &s,
+        &Pose::new(w.clump_positions()[0], qf),
+        V3::ZERO,
+        V3::Z,
+        &SqParams::default(),
+    )
+    .expect("in contact");
+    println!(
+        "cube-like rest: z = {z:.12e}, h - delta = {:.12e}, delta = {delta:.4e}, contact overlap {:.4e}, tilt {tilt:.4} deg",
+        h - delta,
+        wall.overlap
+    );
+    assert!(tilt < 0.5, "face tilt {tilt} deg");
+    // The contact carries the weight with the Hertz overlap of the capped radius.
+    assert!(
+        rel(wall.overlap, delta) < 0.01,
+        "overlap {} vs {delta}",
+        wall.overlap
+    );
+    // The centre: h − δ, up to the rest tilt of the n = 8 face (its deepest point sits off
+    // the face centre, where the face is not quite flat): within 0.25 δ ≈ 1e-8 m.
+    assert!(
+        (z - (h - delta)).abs() < 0.25 * delta,
+        "z {z} vs {}",
+        h - delta
+    );
+    assert!(w.clump_velocities()[0].norm() < 1e-5);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pairs: symmetry, conservation, determinism
+
+/// Two ellipsoids, gravity off, colliding off-centre with spin; `swap` adds them in the other
+/// order (so A and B of the narrow phase are exchanged).
+fn two_body(swap: bool) -> (World, [u32; 2]) {
+    let s = Superquadric::new(2e-3, 1.2e-3, 1e-3, 2.0, 3.0).unwrap();
+    let rb = s.bounding_radius();
+    let mut cfg = WorldConfig::new(
+        1e-6,
+        V3::new(-0.05, -0.05, -0.05),
+        V3::new(0.05, 0.05, 0.05),
+        rb,
+        4,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.skin = 0.2 * rb;
+    cfg.default_pair = PairProps {
+        restitution: 0.5,
+        friction: 0.4,
+        ..PairProps::default()
+    };
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    w.enable_superquadrics(&[s], 4, SqParams::default())
+        .unwrap();
+    let qa = Quat {
+        w: 0.9,
+        x: 0.1,
+        y: 0.3,
+        z: -0.2,
+    };
+    let qb = Quat {
+        w: 0.7,
+        x: -0.4,
+        y: 0.1,
+        z: 0.5,
+    };
+    let specs = [
+        SqSpec {
+            velocity: V3::new(0.3, 0.02, 0.0),
+            omega: V3::new(0.0, 20.0, 5.0),
+            ..SqSpec::at(0, V3::new(-2.2e-3, 0.3e-3, 0.1e-3), qa, 0)
+        },
+        SqSpec {
+            velocity: V3::new(-0.2, 0.0, 0.01),
+            omega: V3::new(-10.0, 0.0, 3.0),
+            ..SqSpec::at(0, V3::new(2.2e-3, -0.2e-3, 0.0), qb, 0)
+        },
+    ];
+    let mut ids = [0u32; 2];
+    let order: [usize; 2] = if swap { [1, 0] } else { [0, 1] };
+    for k in order {
+        ids[k] = w.add_superquadric(specs[k]).unwrap();
+    }
+    (w, ids)
+}
+
+/// Body index of spec k (bodies are numbered in insertion order).
+fn body(swap: bool, k: usize) -> usize {
+    if swap {
+        1 - k
+    } else {
+        k
+    }
+}
+
+fn momenta(w: &World) -> (V3, V3) {
+    let mut p = V3::ZERO;
+    let mut l = V3::ZERO;
+    for b in 0..w.clump_count() {
+        let m = w.clump_masses()[b];
+        let x = w.clump_positions()[b];
+        let v = w.clump_velocities()[b];
+        p += v * m;
+        l += x.cross(v * m) + w.clump_angular_momenta()[b];
+    }
+    (p, l)
+}
+
+#[test]
+fn pair_forces_are_equal_and_opposite_and_momentum_is_conserved() {
+    let (mut w, _) = two_body(false);
+    let (p0, l0) = momenta(&w);
+    let mut touched = 0;
+    let mut max_f: f64 = 0.0;
+    let mut max_asym: f64 = 0.0;
+    for _ in 0..6000 {
+        w.step().unwrap();
+        let (f, _) = w.clump_forces();
+        let fm = f[0].norm();
+        if fm > 0.0 {
+            touched += 1;
+        }
+        max_f = max_f.max(fm);
+        max_asym = max_asym.max((f[0] + f[1]).norm());
+    }
+    let (p1, l1) = momenta(&w);
+    let pscale = 0.3 * w.clump_masses()[0];
+    let lscale = pscale * 2.2e-3;
+    println!(
+        "two-body: {touched} contact steps, max |F| {max_f:.3e}, max |F_a + F_b| {max_asym:.3e}, dp/p {:.2e}, dL/L {:.2e}",
+        (p1 - p0).norm() / pscale,
+        (l1 - l0).norm() / lscale
+    );
+    assert!(touched > 20, "the bodies must collide ({touched} steps)");
+    assert!(
+        max_asym <= 1e-12 * max_f,
+        "F_a + F_b = {max_asym} (|F| {max_f})"
+    );
+    assert!(
+        (p1 - p0).norm() < 1e-12 * pscale,
+        "momentum {p0:?} -> {p1:?}"
+    );
+    assert!(
+        (l1 - l0).norm() < 1e-10 * lscale,
+        "angular momentum {l0:?} -> {l1:?}"
+    );
+    // They separated again.
+    let v = w.clump_velocities();
+    assert!(v[0].x < v[1].x, "rebound {v:?}");
+}
+
+#[test]
+fn pair_is_symmetric_under_exchange_of_a_and_b() {
+    let (mut w1, _) = two_body(false);
+    let (mut w2, _) = two_body(true);
+    let mut worst: f64 = 0.0;
+    let mut fmax: f64 = 0.0;
+    for _ in 0..6000 {
+        w1.step().unwrap();
+        w2.step().unwrap();
+        for k in 0..2 {
+            let f1 = w1.clump_forces().0[body(false, k)];
+            let f2 = w2.clump_forces().0[body(true, k)];
+            fmax = fmax.max(f1.norm());
+            worst = worst.max((f1 - f2).norm());
+        }
+    }
+    let x1 = w1.clump_positions()[body(false, 0)];
+    let x2 = w2.clump_positions()[body(true, 0)];
+    println!(
+        "A/B exchange: max force difference {worst:.3e} of {fmax:.3e}, position difference {:.3e}",
+        (x1 - x2).norm()
+    );
+    assert!(fmax > 0.0);
+    assert!(worst < 1e-6 * fmax, "force differs by {worst} (|F| {fmax})");
+    assert!((x1 - x2).norm() < 1e-9 * 2e-3, "positions {x1:?} vs {x2:?}");
+}
+
+/// A small heap: superquadrics and spheres in a box, settling under gravity.
+fn heap(n: u32) -> World {
+    let s1 = Superquadric::new(1e-3, 0.7e-3, 0.5e-3, 2.0, 2.0).unwrap();
+    let s2 = Superquadric::new(0.6e-3, 0.6e-3, 0.6e-3, 8.0, 8.0).unwrap();
+    let rb = s1.bounding_radius().max(s2.bounding_radius());
+    let half = 5e-3;
+    let mut cfg = WorldConfig::new(
+        2e-6,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, 4.0 * half),
+        rb,
+        n + 8,
+    );
+    cfg.skin = 0.2 * rb;
+    cfg.capacity.pairs = 64 * (n + 8);
+    cfg.contact.rolling = Rolling::ElasticPlastic;
+    cfg.default_pair = PairProps {
+        restitution: 0.4,
+        friction: 0.5,
+        rolling_friction: 0.02,
+        ..PairProps::default()
+    };
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    add_box_walls(&mut w, half, 0, false);
+    w.enable_superquadrics(&[s1, s2], n, SqParams::default())
+        .unwrap();
+    let mut k = 0u32;
+    let step = 2.2 * rb;
+    'outer: for iz in 0..20 {
+        for iy in 0..3 {
+            for ix in 0..3 {
+                if k >= n {
+                    break 'outer;
+                }
+                let x = V3::new(
+                    (ix as f64 - 1.0) * step,
+                    (iy as f64 - 1.0) * step,
+                    -half + rb + iz as f64 * step,
+                );
+                let a = 0.37 * k as f64;
+                let q = Quat {
+                    w: a.cos(),
+                    x: 0.3,
+                    y: a.sin(),
+                    z: 0.1,
+                };
+                if k % 5 == 4 {
+                    w.add_particle(ParticleSpec::at(x, 0.5e-3, 0)).unwrap();
+                } else {
+                    w.add_superquadric(SqSpec::at(k % 2, x, q, 0)).unwrap();
+                }
+                k += 1;
+            }
+        }
+    }
+    w
+}
+
+#[test]
+fn superquadric_heap_gives_the_same_bits_twice_and_for_1_and_2_threads() {
+    let run = || {
+        let mut w = heap(30);
+        w.run(3000).unwrap();
+        assert_eq!(w.sq_not_converged(), (0, 0));
+        w.state_hash()
+    };
+    let a = run();
+    assert_eq!(a, run(), "run to run");
+    #[cfg(feature = "rayon")]
+    for t in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(run), a, "{t} threads");
+    }
+}
+
+#[test]
+fn superquadric_heap_settles() {
+    let mut w = heap(30);
+    let e0 = w.energy().total();
+    w.run(60_000).unwrap();
+    let vmax = w
+        .clump_velocities()
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    let zmax = w
+        .clump_positions()
+        .iter()
+        .map(|x| x.z)
+        .fold(f64::MIN, f64::max);
+    println!("heap: max body speed {vmax:.3e} m/s, top centre {zmax:.4e} m, E {e0:.4e} -> {:.4e}, not converged {:?}", w.energy().total(), w.sq_not_converged());
+    assert!(vmax < 0.02, "still moving: {vmax}");
+    assert!(w.energy().total() < e0);
+    assert_eq!(w.sq_not_converged(), (0, 0));
+}
+
+#[test]
+fn unsupported_walls_and_combinations_are_refused() {
+    let s = Superquadric::new(1e-3, 1e-3, 1e-3, 2.0, 4.0).unwrap();
+    let mut w = on_floor(s, 2e-3, Quat::IDENTITY, 1e-6, 0.0);
+    let e = w
+        .add_wall(Wall {
+            shape: WallShape::Disk {
+                center: V3::ZERO,
+                normal: V3::Z,
+                radius: 1e-3,
+            },
+            material: 1,
+            motion: WallMotion::default(),
+        })
+        .unwrap_err();
+    assert!(matches!(e, Error::Unsupported { .. }), "{e}");
+    assert!(e.to_string().contains("disk wall"), "{e}");
+    let e = w
+        .enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap_err();
+    assert!(matches!(e, Error::Unsupported { .. }), "{e}");
+    let mut w = world(
+        1e-6,
+        1e-3,
+        1e-2,
+        4,
+        hertz_elastic(),
+        pair(0.5, 0.0),
+        Material::new(E, NU, RHO),
+    );
+    let e = w
+        .add_superquadric(SqSpec::at(0, V3::ZERO, Quat::IDENTITY, 0))
+        .unwrap_err();
+    assert!(matches!(e, Error::Unsupported { .. }), "{e}");
+    let p = SqParams {
+        curvature: tsubu_core::shape::superquadric::CurvatureRadius::Skip,
+        ..SqParams::default()
+    };
+    let e = w.enable_superquadrics(&[s], 2, p).unwrap_err();
+    assert!(e.to_string().contains("Hertz"), "{e}");
+    // Bounding radius above max_radius.
+    let big = Superquadric::new(2e-3, 1e-3, 1e-3, 2.0, 2.0).unwrap();
+    assert!(w
+        .enable_superquadrics(&[big], 2, SqParams::default())
+        .is_err());
+}
