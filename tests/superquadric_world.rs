@@ -657,3 +657,161 @@ fn unsupported_walls_and_combinations_are_refused() {
         .enable_superquadrics(&[big], 2, SqParams::default())
         .is_err());
 }
+
+#[test]
+fn superquadric_checkpoint_restores_and_continues_bit_for_bit() {
+    use tsubu::checkpoint;
+    let mut w = heap(30);
+    w.run(3000).unwrap();
+    let text = checkpoint::to_string(&w).unwrap();
+    let mut r = checkpoint::from_str(&text).unwrap();
+    assert_eq!(r.state_hash(), w.state_hash());
+    assert_eq!(r.sq_shapes().len(), 2);
+    w.run(3000).unwrap();
+    r.run(3000).unwrap();
+    assert_eq!(
+        r.state_hash(),
+        w.state_hash(),
+        "restored superquadric world continues bit for bit"
+    );
+    // A corrupt superquadric list is refused.
+    let bad = text.replacen("\"shape_of\":[", "\"shape_of\":[7,", 1);
+    assert_ne!(bad, text);
+    assert!(checkpoint::from_str(&bad).is_err());
+}
+
+/// A cylinder-like superquadric inside a vertical cylinder wall, thrown sideways: it stays
+/// inside, touches the wall, and the wall force balances the change of its momentum.
+#[test]
+fn superquadric_in_a_cylinder_container_bounces_off_the_wall() {
+    let s = Superquadric::new(1e-3, 1e-3, 1.5e-3, 8.0, 2.0).unwrap();
+    let rb = s.bounding_radius();
+    let mut cfg = WorldConfig::new(
+        1e-6,
+        V3::new(-0.01, -0.01, -0.01),
+        V3::new(0.01, 0.01, 0.01),
+        rb,
+        4,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.skin = 0.2 * rb;
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    let rigid = w.add_material(Material::rigid()).unwrap();
+    let cyl_r = 4e-3;
+    w.add_wall(Wall {
+        shape: WallShape::Cylinder {
+            base: V3::new(0.0, 0.0, -5e-3),
+            axis: V3::Z,
+            radius: cyl_r,
+            length: 1e-2,
+        },
+        material: rigid,
+        motion: WallMotion::default(),
+    })
+    .unwrap();
+    w.enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap();
+    let q = Quat {
+        w: 0.95,
+        x: 0.2,
+        y: 0.1,
+        z: 0.0,
+    };
+    w.add_superquadric(SqSpec {
+        velocity: V3::new(0.2, 0.05, 0.0),
+        ..SqSpec::at(0, V3::ZERO, q, 0)
+    })
+    .unwrap();
+    let m = w.clump_masses()[0];
+    let mut p = w.clump_velocities()[0] * m;
+    let mut impulse = V3::ZERO;
+    let mut touched = 0;
+    let mut rho_max: f64 = 0.0;
+    let dt = w.dt();
+    // Wall force of the previous evaluation acts over the next step (velocity Verlet: the
+    // average of two consecutive evaluations).
+    let mut f_prev = w.wall_forces()[0];
+    for _ in 0..40_000 {
+        w.step().unwrap();
+        let f = w.wall_forces()[0];
+        impulse -= (f + f_prev) * (0.5 * dt);
+        f_prev = f;
+        if f.norm() > 0.0 {
+            touched += 1;
+        }
+        let x = w.clump_positions()[0];
+        rho_max = rho_max.max((x.x * x.x + x.y * x.y).sqrt());
+    }
+    let p1 = w.clump_velocities()[0] * m;
+    let dp = p1 - p;
+    p = p1;
+    println!(
+        "cylinder: {touched} contact steps, max centre radius {rho_max:.4e}, impulse {impulse:?}, dp {dp:?}, not converged {:?}",
+        w.sq_not_converged()
+    );
+    assert!(touched > 10, "must touch the wall");
+    assert!(rho_max < cyl_r, "stays inside");
+    assert!(
+        (impulse - dp).norm() < 1e-9 * p.norm().max(dp.norm()),
+        "impulse {impulse:?} vs dp {dp:?}"
+    );
+    assert_eq!(w.sq_not_converged(), (0, 0));
+}
+
+/// A sphere and a superquadric (through the superquadric solver with the sphere as
+/// n1 = n2 = 2): the sphere bounces off, momentum conserved to round-off.
+#[test]
+fn sphere_against_superquadric_conserves_momentum() {
+    let s = Superquadric::new(1.5e-3, 1e-3, 0.8e-3, 4.0, 3.0).unwrap();
+    let rb = s.bounding_radius();
+    let mut cfg = WorldConfig::new(
+        1e-6,
+        V3::new(-0.01, -0.01, -0.01),
+        V3::new(0.01, 0.01, 0.01),
+        rb,
+        4,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.skin = 0.2 * rb;
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    w.enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap();
+    let sid = w
+        .add_particle(ParticleSpec {
+            velocity: V3::new(0.3, 0.0, 0.0),
+            ..ParticleSpec::at(V3::new(-2.6e-3, 0.2e-3, 0.3e-3), 0.8e-3, 0)
+        })
+        .unwrap();
+    w.add_superquadric(SqSpec::at(0, V3::ZERO, Quat::IDENTITY, 0))
+        .unwrap();
+    let i = w.index_of(sid).unwrap();
+    let ms = w.masses()[i];
+    let mb = w.clump_masses()[0];
+    let p0 = w.velocities()[i] * ms + w.clump_velocities()[0] * mb;
+    let mut touched = 0;
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        let i = w.index_of(sid).unwrap();
+        if w.forces()[i].norm() > 0.0 {
+            touched += 1;
+        }
+    }
+    let i = w.index_of(sid).unwrap();
+    let p1 = w.velocities()[i] * ms + w.clump_velocities()[0] * mb;
+    println!(
+        "sphere-superquadric: {touched} contact steps, sphere v {:?}, body v {:?}, dp/p {:.2e}",
+        w.velocities()[i],
+        w.clump_velocities()[0],
+        (p1 - p0).norm() / p0.norm()
+    );
+    assert!(touched > 10);
+    assert!(w.velocities()[i].x < 0.1, "sphere slowed or rebounded");
+    assert!((p1 - p0).norm() < 1e-12 * p0.norm());
+    assert!(
+        w.clump_omega(0).norm() > 0.0,
+        "off-centre hit spins the body"
+    );
+    assert_eq!(w.sq_not_converged(), (0, 0));
+}
