@@ -239,6 +239,13 @@ fn cmd_run(a: &Args) -> Result<(), tsubu::Error> {
             "particles {} (removed {}), contacts {}, wall contacts {}, kinetic energy {:e} J, list builds {}",
             s.particles, s.removed, s.contacts, s.wall_contacts, s.energy.kinetic, s.list_builds
         );
+        if s.sq_not_converged > 0 || s.sq_wall_not_converged > 0 || s.rotation_not_converged > 0 {
+            println!(
+                "not converged: {} superquadric pair solves, {} superquadric cylinder-wall \
+                 solves (no force those steps), {} rigid-body rotation steps",
+                s.sq_not_converged, s.sq_wall_not_converged, s.rotation_not_converged
+            );
+        }
         println!("state hash {}", s.state_hash);
         if !s.files.dir.is_empty() {
             println!(

@@ -640,6 +640,16 @@ pub struct Summary {
     pub list_builds: u64,
     pub contacts: u64,
     pub wall_contacts: u64,
+    /// Superquadric pair solves that did not converge (no force that step; whole life of the
+    /// world, `World::sq_not_converged`).
+    #[serde(default)]
+    pub sq_not_converged: u64,
+    /// Superquadric cylinder-wall solves that did not converge.
+    #[serde(default)]
+    pub sq_wall_not_converged: u64,
+    /// Rigid-body rotation steps (clumps, superquadrics) whose Newton solve hit its cap.
+    #[serde(default)]
+    pub rotation_not_converged: u64,
     pub energy: EnergyReport,
     pub walls: Vec<WallReport>,
     /// State hash as 16 hex digits (`tsubu hash` prints the same).

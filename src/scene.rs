@@ -17,6 +17,9 @@ use toml::Spanned;
 use tsubu_core::insert::{self, FractionBasis, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::mesh::TriMesh;
 use tsubu_core::shape::clump::{ClumpTemplate, Sphere};
+use tsubu_core::shape::superquadric::{
+    CurvatureRadius, SqParams, Superquadric, MAX_EXPONENT, MIN_EXPONENT,
+};
 use tsubu_core::{
     Capacity, Cohesion, ContactModel, Damping, ExitPolicy, HookeStiffness, Material, NormalModel,
     PairProps, Rolling, Tangential, TimestepCheck, Wall, WallMotion, WallShape, World, WorldConfig,
@@ -401,6 +404,9 @@ struct SceneFile {
     #[serde(default)]
     clump: Vec<S<ClumpDef>>,
     #[serde(default)]
+    superquadric: Vec<S<SuperquadricDef>>,
+    superquadric_solver: Option<S<SqSolverDef>>,
+    #[serde(default)]
     insert: Vec<S<InsertDef>>,
     capacity: Option<S<CapacityDef>>,
     output: Option<S<OutputDef>>,
@@ -653,12 +659,34 @@ struct ClumpDef {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
+struct SuperquadricDef {
+    name: S<String>,
+    /// Half axes a, b, c (m).
+    half_axes: S<Vec3>,
+    /// Exponents (default 2, 2: an ellipsoid).
+    n1: Option<S<f64>>,
+    n2: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SqSolverDef {
+    tolerance: Option<S<f64>>,
+    max_iterations: Option<S<u32>>,
+    /// `gaussian` (default), `mean` or `skip`.
+    curvature: Option<S<String>>,
+    radius_cap: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct InsertDef {
     #[serde(rename = "type")]
     kind: S<InsertType>,
     region: S<RegionDef>,
     material: S<String>,
     clump: Option<S<String>>,
+    superquadric: Option<S<String>>,
     count: Option<S<u32>>,
     spacing: Option<S<f64>>,
     jitter: Option<S<f64>>,
@@ -761,6 +789,13 @@ pub struct InsertSpec {
     pub clump: Option<(u32, u32)>,
 }
 
+/// A validated `[[superquadric]]`: a named shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SuperquadricSpecScene {
+    pub name: String,
+    pub shape: Superquadric,
+}
+
 /// A validated `[[clump]]`: a named template (in its principal frame).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClumpSpecScene {
@@ -821,6 +856,11 @@ pub struct Scene {
     pub inserts: Vec<InsertSpec>,
     /// Clump templates (`[[clump]]`, file order).
     pub clumps: Vec<ClumpSpecScene>,
+    /// Superquadric shapes (`[[superquadric]]`, file order); an insert's `clump` index then
+    /// refers to these (a scene has clumps or superquadrics, not both).
+    pub superquadrics: Vec<SuperquadricSpecScene>,
+    /// `[superquadric_solver]` (defaults: `SqParams::default()`).
+    pub sq_params: SqParams,
     pub output: OutputSettings,
     /// Things that are valid but probably not meant (unused model parameters...).
     pub warnings: Vec<String>,
@@ -940,6 +980,12 @@ impl Scene {
             let nb = bodies.clamp(1, self.config.capacity.particles as u64) as u32;
             w.enable_clumps(&t, nb)
                 .map_err(|e| self.build_err("clump", None, e.to_string()))?;
+        }
+        if !self.superquadrics.is_empty() {
+            let t: Vec<Superquadric> = self.superquadrics.iter().map(|c| c.shape).collect();
+            let nb = bodies.clamp(1, self.config.capacity.particles as u64) as u32;
+            w.enable_superquadrics(&t, nb, self.sq_params)
+                .map_err(|e| self.build_err("superquadric", None, e.to_string()))?;
         }
         for ins in &self.inserts {
             if let (
@@ -1679,6 +1725,83 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
         clumps.push(ClumpSpecScene { name, template });
     }
 
+    // [[superquadric]]
+    let mut superquadrics: Vec<SuperquadricSpecScene> = Vec::new();
+    for (k, c) in f.superquadric.iter().enumerate() {
+        let key = format!("superquadric[{k}]");
+        let kp = |s: &str| format!("{key}.{s}");
+        let d = c.get_ref();
+        let name = d.name.get_ref().clone();
+        if !valid_name(&name)
+            || superquadrics.iter().any(|x| x.name == name)
+            || clumps.iter().any(|x| x.name == name)
+        {
+            return Err(cx.err(
+                kp("name"),
+                Some(d.name.span()),
+                "must be a unique non-empty name of letters, digits, `_`, `-` and `.`",
+            ));
+        }
+        if !clumps.is_empty() {
+            return Err(cx.err(
+                &key,
+                Some(c.span()),
+                "a scene has [[clump]] or [[superquadric]] bodies, not both (not supported yet)",
+            ));
+        }
+        let ax = cx.vec3(&kp("half_axes"), &d.half_axes)?;
+        let ex = |k: &str, v: &Option<S<f64>>| -> Result<f64, SceneError> {
+            match v {
+                Some(v) => cx.num(
+                    &kp(k),
+                    v,
+                    |x| (MIN_EXPONENT..=MAX_EXPONENT).contains(&x),
+                    &format!("{MIN_EXPONENT} ..= {MAX_EXPONENT}"),
+                ),
+                None => Ok(2.0),
+            }
+        };
+        let (n1, n2) = (ex("n1", &d.n1)?, ex("n2", &d.n2)?);
+        let shape = Superquadric::new(ax.x, ax.y, ax.z, n1, n2)
+            .map_err(|e| cx.err(kp("half_axes"), Some(d.half_axes.span()), e.to_string()))?;
+        superquadrics.push(SuperquadricSpecScene { name, shape });
+    }
+    let sq_params = match &f.superquadric_solver {
+        None => SqParams::default(),
+        Some(sd) => {
+            let d = sd.get_ref();
+            let def = SqParams::default();
+            let curvature = match d
+                .curvature
+                .as_ref()
+                .map(|c| (c.get_ref().as_str(), c.span()))
+            {
+                None | Some(("gaussian", _)) => CurvatureRadius::Gaussian,
+                Some(("mean", _)) => CurvatureRadius::Mean,
+                Some(("skip", _)) => CurvatureRadius::Skip,
+                Some((_, sp)) => {
+                    return Err(cx.err(
+                        "superquadric_solver.curvature",
+                        Some(sp),
+                        "must be \"gaussian\", \"mean\" or \"skip\"",
+                    ))
+                }
+            };
+            let tol = cx.opt_positive("superquadric_solver.tolerance", &d.tolerance, def.tol)?;
+            let it = d
+                .max_iterations
+                .as_ref()
+                .map_or(def.max_iter, |v| *v.get_ref());
+            let cap = cx.opt_positive(
+                "superquadric_solver.radius_cap",
+                &d.radius_cap,
+                def.radius_cap,
+            )?;
+            SqParams::new(tol, it, curvature, cap)
+                .map_err(|e| cx.err("superquadric_solver", Some(sd.span()), e.to_string()))?
+        }
+    };
+
     // [[insert]]
     let mut inserts: Vec<InsertSpec> = Vec::new();
     for (k, ins) in f.insert.iter().enumerate() {
@@ -1764,6 +1887,51 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 ),
             ));
         }
+        // A superquadric insert: random only, no radius/sizes (placed as bodies, like clumps).
+        let mut sq_radius = None;
+        if let Some(sn) = &d.superquadric {
+            if d.clump.is_some() {
+                return Err(cx.err(
+                    kp("superquadric"),
+                    Some(sn.span()),
+                    "an insert places either `clump` or `superquadric` bodies",
+                ));
+            }
+            if kind != InsertType::Random {
+                return Err(cx.err(
+                    kp("superquadric"),
+                    Some(sn.span()),
+                    "superquadrics are placed by type = \"random\" only",
+                ));
+            }
+            if let Some(sp) = span_of(&d.radius).or(span_of(&d.sizes)) {
+                return Err(cx.err(
+                    kp("superquadric"),
+                    Some(sp),
+                    "a superquadric insert takes its size from the [[superquadric]]: no radius \
+                     or sizes",
+                ));
+            }
+            match superquadrics.iter().position(|c| c.name == *sn.get_ref()) {
+                Some(t) => sq_radius = Some((t as u32, superquadrics[t].shape.bounding_radius())),
+                None => {
+                    let names: Vec<&str> = superquadrics.iter().map(|c| c.name.as_str()).collect();
+                    return Err(cx.err(
+                        kp("superquadric"),
+                        Some(sn.span()),
+                        format!(
+                            "unknown superquadric `{}` (defined by [[superquadric]]: {})",
+                            sn.get_ref(),
+                            if names.is_empty() {
+                                "none".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        ),
+                    ));
+                }
+            }
+        }
         // A clump insert: random only, no radius/sizes.
         let clump = match &d.clump {
             Some(cn) => {
@@ -1801,10 +1969,11 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                     }
                 }
             }
-            None => None,
+            None => sq_radius.map(|(t, _)| (t, 1)),
         };
         // Sizes.
         let sizes = match (&d.radius, &d.sizes) {
+            _ if sq_radius.is_some() => SizeDistribution::mono(sq_radius.unwrap().1),
             _ if clump.is_some() => {
                 let t = &clumps[clump.unwrap().0 as usize].template;
                 SizeDistribution::mono(t.members.iter().fold(0.0f64, |a, m| a.max(m.radius)))
@@ -2164,6 +2333,8 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
         meshes,
         inserts,
         clumps,
+        superquadrics,
+        sq_params,
         output,
         warnings,
     })

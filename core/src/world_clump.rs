@@ -18,9 +18,10 @@
 //! * **Cost.** A world without clumps has empty arrays here; its step runs the plain sphere
 //!   path (one loop-invariant test per stage) and its state hash is unchanged.
 //!
-//! Extension point: a body kind other than a multisphere (e.g. a superquadric) would store its
-//! shape index next to `template` and get its own contact path; the rigid-body state and the
-//! integration here do not depend on the shape.
+//! Superquadrics (core/src/world_sq.rs) are one-member bodies of this path: their template is
+//! one sphere of the bounding radius with the superquadric's mass properties, their contacts
+//! have their own list; the rigid-body state and the integration here do not depend on the
+//! shape.
 
 use alloc::vec::Vec;
 
@@ -474,6 +475,11 @@ impl World {
         c.torque.push(V3::ZERO);
         let id = &self.id;
         self.clumps.reindex(id);
+        if self.sqs.on() {
+            // A superquadric world: every template is a shape (core/src/world_sq.rs).
+            let i = self.len() - 1;
+            self.sqs.shape_of[i] = s.template;
+        }
         Ok(b)
     }
 

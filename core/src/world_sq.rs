@@ -362,8 +362,6 @@ impl World {
             omega: s.omega,
             material: s.material,
         })?;
-        let i = self.len() - 1;
-        self.sqs.shape_of[i] = s.shape;
         Ok(id)
     }
 

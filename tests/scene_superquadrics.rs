@@ -1,0 +1,124 @@
+//! `[[superquadric]]` shapes, `[superquadric_solver]` and superquadric inserts in scene files
+//! (docs/SCENES.md).
+use tsubu::scene::Scene;
+
+const BASE: &str = r#"
+name = "superquadrics"
+[simulation]
+dt = 2e-6
+steps = 200
+seed = 5
+[domain]
+lo = [-0.012, -0.012, -0.012]
+hi = [0.012, 0.012, 0.04]
+[materials.glass]
+youngs_modulus = 5e6
+poisson_ratio = 0.3
+density = 2500.0
+[materials.steel]
+rigid = true
+[[wall]]
+type = "plane"
+point = [0.0, 0.0, -0.012]
+normal = [0.0, 0.0, 1.0]
+material = "steel"
+[[wall]]
+type = "cylinder"
+base = [0.0, 0.0, -0.012]
+axis = [0.0, 0.0, 1.0]
+radius = 0.0115
+length = 0.05
+material = "steel"
+[[superquadric]]
+name = "ellipsoid"
+half_axes = [0.0012, 0.0009, 0.0006]
+[[superquadric]]
+name = "box"
+half_axes = [0.0008, 0.0008, 0.0008]
+n1 = 8.0
+n2 = 8.0
+[superquadric_solver]
+tolerance = 1e-10
+max_iterations = 30
+curvature = "gaussian"
+[[insert]]
+type = "random"
+superquadric = "ellipsoid"
+count = 25
+region = { cylinder = { center = [0.0, 0.0], radius = 0.009, z_lo = -0.010, z_hi = 0.03 } }
+material = "glass"
+velocity = [0.0, 0.0, -0.2]
+[[insert]]
+type = "random"
+superquadric = "box"
+count = 15
+region = { cylinder = { center = [0.0, 0.0], radius = 0.009, z_lo = -0.010, z_hi = 0.03 } }
+material = "glass"
+[[insert]]
+type = "random"
+radius = 0.0008
+count = 10
+region = { box = { lo = [-0.008, -0.008, -0.010], hi = [0.008, 0.008, 0.03] } }
+material = "glass"
+"#;
+
+#[test]
+fn superquadric_scene_builds_runs_and_repeats() {
+    let s = Scene::parse(BASE, "sq.toml", "sq").unwrap();
+    assert_eq!(s.superquadrics.len(), 2);
+    assert_eq!(s.sq_params.tol, 1e-10);
+    assert_eq!(s.sq_params.max_iter, 30);
+    assert_eq!(s.max_particles(), 50);
+    let rb = s.superquadrics[1].shape.bounding_radius();
+    assert_eq!(s.config.max_radius, rb.max(0.0012));
+    let mut w = s.build().unwrap();
+    assert_eq!(w.clump_count(), 40);
+    assert_eq!(w.len(), 50);
+    let shapes = w.particle_shapes();
+    let count = |k: u32| shapes.iter().filter(|&&x| x == k).count();
+    assert_eq!(count(0), 25);
+    assert_eq!(count(1), 15);
+    assert_eq!(count(tsubu_core::NO_SHAPE), 10);
+    let q = w.clump_orientations();
+    assert!(q.windows(2).all(|p| p[0] != p[1]));
+    w.run(2000).unwrap();
+    let mut w2 = s.build().unwrap();
+    w2.run(2000).unwrap();
+    assert_eq!(w.state_hash(), w2.state_hash());
+    assert_eq!(w.sq_not_converged(), (0, 0));
+}
+
+fn err(src: &str) -> String {
+    match Scene::parse(src, "sq.toml", "sq") {
+        Ok(s) => match s.build() {
+            Ok(_) => panic!("accepted"),
+            Err(e) => e.to_string(),
+        },
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_superquadric_scenes_are_refused_with_the_key() {
+    let e = err(&BASE.replace("superquadric = \"box\"", "superquadric = \"cube\""));
+    assert!(e.contains("unknown superquadric `cube`"), "{e}");
+    let e = err(&BASE.replace("n1 = 8.0", "n1 = 1.5"));
+    assert!(e.contains("superquadric[1].n1"), "{e}");
+    let e = err(&BASE.replace("curvature = \"gaussian\"", "curvature = \"flat\""));
+    assert!(e.contains("superquadric_solver.curvature"), "{e}");
+    let e = err(&BASE.replace(
+        "superquadric = \"box\"\ncount = 15",
+        "superquadric = \"box\"\nradius = 0.001\ncount = 15",
+    ));
+    assert!(e.contains("no radius"), "{e}");
+    let e = err(&BASE.replace(
+        "[[superquadric]]\nname = \"ellipsoid\"",
+        "[[wall]]\ntype = \"disk\"\ncenter = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
+         radius = 0.001\nmaterial = \"steel\"\n[[superquadric]]\nname = \"ellipsoid\"",
+    ));
+    assert!(e.contains("disk wall"), "{e}");
+    let e = err(&format!(
+        "{BASE}\n[[clump]]\nname = \"b\"\nsix_sphere = {{ diameter = 0.001, beta = 0.3 }}\n"
+    ));
+    assert!(e.contains("not both"), "{e}");
+}
