@@ -592,21 +592,37 @@ fn superquadric_heap_gives_the_same_bits_twice_and_for_1_and_2_threads() {
 
 #[test]
 fn superquadric_heap_settles() {
+    // 24 superquadrics (ellipsoids, cubes) and 6 spheres dropped into a box: the kinetic energy
+    // falls, the bodies come to rest (a residual spin about a contact normal is not resisted
+    // by any slot of the contact law: it stays), nothing sinks into the floor.
     let mut w = heap(30);
     let e0 = w.energy().total();
-    w.run(60_000).unwrap();
+    let mut e_prev = e0;
+    for _ in 0..6 {
+        w.run(20_000).unwrap();
+        let e = w.energy().total();
+        assert!(
+            e <= e_prev + 1e-3 * e0.abs(),
+            "energy rose: {e_prev} -> {e}"
+        );
+        e_prev = e;
+    }
     let vmax = w
         .clump_velocities()
         .iter()
+        .chain(w.velocities().iter())
         .map(|v| v.norm())
         .fold(0.0, f64::max);
-    let zmax = w
-        .clump_positions()
-        .iter()
-        .map(|x| x.z)
-        .fold(f64::MIN, f64::max);
-    println!("heap: max body speed {vmax:.3e} m/s, top centre {zmax:.4e} m, E {e0:.4e} -> {:.4e}, not converged {:?}", w.energy().total(), w.sq_not_converged());
-    assert!(vmax < 0.02, "still moving: {vmax}");
+    let zmin = w.positions().iter().map(|x| x.z).fold(f64::MAX, f64::min);
+    println!(
+        "heap: max speed {vmax:.3e} m/s, lowest centre {:.4e} m above the floor, E {e0:.4e} -> {:.4e}, kinetic {:.3e} J, not converged {:?}",
+        zmin + 5e-3,
+        w.energy().total(),
+        w.energy().kinetic(),
+        w.sq_not_converged()
+    );
+    assert!(vmax < 1e-3, "still moving: {vmax}");
+    assert!(zmin + 5e-3 > 0.45e-3, "a centre sank to {zmin}");
     assert!(w.energy().total() < e0);
     assert_eq!(w.sq_not_converged(), (0, 0));
 }
