@@ -1381,30 +1381,18 @@ impl World {
             if sq_i {
                 continue;
             }
-            for (w, wall) in self.walls.iter().enumerate() {
-                let (_, sd) = wall.shape.closest(xi, s.wall_offset[w]);
-                if sd < ri + skin {
-                    needed_walls += 1;
-                    if back.wall_p.len() >= cap_walls {
-                        continue;
-                    }
-                    back.wall_p.push(p as u32);
-                    back.wall_w.push(w as u32);
-                    let (a, b) = (old.wall_start[io] as usize, old.wall_start[io + 1] as usize);
-                    let mut found = false;
-                    for k in a..b {
-                        if old.wall_w[k] as usize == w {
-                            back.wall_hist
-                                .extend_from_slice(&old.wall_hist[k * stride..(k + 1) * stride]);
-                            found = true;
-                            break;
-                        }
-                    }
-                    if !found {
-                        back.wall_hist.extend(core::iter::repeat_n(0.0, stride));
-                    }
-                }
-            }
+            needed_walls += list_walls_of(
+                &self.walls,
+                &s.wall_offset,
+                xi,
+                ri + skin,
+                p as u32,
+                (old.wall_start[io] as usize, old.wall_start[io + 1] as usize),
+                (&old.wall_w, &old.wall_hist),
+                stride,
+                cap_walls,
+                (&mut back.wall_p, &mut back.wall_w, &mut back.wall_hist),
+            );
         }
         if needed_pairs > cap_pairs {
             return Err(Error::Capacity {
@@ -1806,4 +1794,43 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The wall entries of particle `p` at a list rebuild (sphere and superquadric lists): every
+/// wall whose surface is within `reach` of `x` is counted and, while fewer than `cap` entries
+/// are listed, appended to `out` (particle, wall, `hs` history values) with the history of the
+/// same wall in the particle's old row `old_row` of `old` (walls, histories), or zeros.
+/// Returns how many walls were within reach (to report a capacity shortfall).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn list_walls_of(
+    walls: &[Wall],
+    offsets: &[V3],
+    x: V3,
+    reach: f64,
+    p: u32,
+    old_row: (usize, usize),
+    old: (&[u32], &[f64]),
+    hs: usize,
+    cap: usize,
+    out: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<f64>),
+) -> usize {
+    let (out_p, out_w, out_hist) = out;
+    let mut needed = 0;
+    for (w, wall) in walls.iter().enumerate() {
+        let (_, sd) = wall.shape.closest(x, offsets[w]);
+        if sd < reach {
+            needed += 1;
+            if out_p.len() >= cap {
+                continue;
+            }
+            out_p.push(p);
+            out_w.push(w as u32);
+            match (old_row.0..old_row.1).find(|&k| old.0[k] as usize == w) {
+                Some(k) => out_hist.extend_from_slice(&old.1[k * hs..(k + 1) * hs]),
+                None => out_hist.extend(core::iter::repeat_n(0.0, hs)),
+            }
+        }
+    }
+    needed
 }

@@ -492,30 +492,18 @@ impl World {
                     }
                 }
             }
-            for (w, wall) in self.walls.iter().enumerate() {
-                let (_, sd) = wall.shape.closest(xi, wall_offset[w]);
-                if sd < ri + skin {
-                    needed_walls += 1;
-                    if back.wall_p.len() >= cap_walls {
-                        continue;
-                    }
-                    back.wall_p.push(p as u32);
-                    back.wall_w.push(w as u32);
-                    let (k0, k1) = (old.wall_start[io] as usize, old.wall_start[io + 1] as usize);
-                    let mut found = false;
-                    for k in k0..k1 {
-                        if old.wall_w[k] as usize == w {
-                            back.wall_hist
-                                .extend_from_slice(&old.wall_hist[k * hs..(k + 1) * hs]);
-                            found = true;
-                            break;
-                        }
-                    }
-                    if !found {
-                        back.wall_hist.extend(core::iter::repeat_n(0.0, hs));
-                    }
-                }
-            }
+            needed_walls += crate::world::list_walls_of(
+                &self.walls,
+                wall_offset,
+                xi,
+                ri + skin,
+                p as u32,
+                (old.wall_start[io] as usize, old.wall_start[io + 1] as usize),
+                (&old.wall_w, &old.wall_hist),
+                hs,
+                cap_walls,
+                (&mut back.wall_p, &mut back.wall_w, &mut back.wall_hist),
+            );
         }
         back.start.push(back.a.len() as u32);
         back.wall_start.push(back.wall_p.len() as u32);
