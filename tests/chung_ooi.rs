@@ -4,13 +4,6 @@ mod common;
 use common::*;
 use tsubu_core::*;
 
-struct Impact {
-    delta_max: f64,
-    force_max: f64,
-    duration: f64,
-    rebound: f64,
-}
-
 /// Two identical spheres head-on at ±v (or, with `wall`, one sphere onto a rigid plane at x=0).
 fn impact(m: Material, r: f64, v: f64, e: f64, damping: Damping, wall: bool) -> Impact {
     let model = ContactModel {
@@ -57,42 +50,7 @@ fn impact(m: Material, r: f64, v: f64, e: f64, damping: Damping, wall: bool) -> 
             );
         }
     }
-    let overlap = |w: &World| -> f64 {
-        if wall {
-            r - w.positions()[0].x
-        } else {
-            let p = w.positions();
-            2.0 * r - (p[1] - p[0]).norm()
-        }
-    };
-    let mut dmax = 0.0f64;
-    let mut fmax = 0.0f64;
-    let mut t_in = None;
-    let mut t_out = None;
-    for _ in 0..20_000 {
-        w.step().unwrap();
-        let d = overlap(&w);
-        if d > 0.0 {
-            if t_in.is_none() {
-                t_in = Some(w.time());
-            }
-            dmax = dmax.max(d);
-            fmax = fmax.max(w.forces()[0].x.abs());
-        } else if t_in.is_some() && t_out.is_none() {
-            t_out = Some(w.time());
-            break;
-        }
-    }
-    // Interpolate entry/exit to within one step: use step midpoints.
-    let duration = t_out.expect("contact ended") - t_in.expect("contact began");
-    let i = w.index_of(ids[0]).unwrap();
-    let rebound = w.velocities()[i].x.abs() / v;
-    Impact {
-        delta_max: dmax,
-        force_max: fmax,
-        duration,
-        rebound,
-    }
+    measure_impact(&mut w, r, v, wall, ids[0])
 }
 
 #[test]

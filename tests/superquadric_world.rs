@@ -8,13 +8,6 @@ use tsubu_core::rigid::Quat;
 use tsubu_core::shape::superquadric::{sq_plane, Pose, SqParams, Superquadric};
 use tsubu_core::*;
 
-struct Impact {
-    delta_max: f64,
-    force_max: f64,
-    duration: f64,
-    rebound: f64,
-}
-
 /// The set-up of tests/chung_ooi.rs (two spheres head-on at ±v, or one onto a rigid plane at
 /// x = 0), with the spheres either plain particles or superquadrics n1 = n2 = 2, a = b = c = r.
 fn impact(m: Material, r: f64, v: f64, e: f64, damping: Damping, wall: bool, sq: bool) -> Impact {
@@ -72,44 +65,11 @@ fn impact(m: Material, r: f64, v: f64, e: f64, damping: Damping, wall: bool, sq:
             add(&mut w, V3::new(s * (r + 0.5 * gap), 0.0, 0.0), -s * v);
         }
     }
-    let overlap = |w: &World| -> f64 {
-        if wall {
-            r - w.positions()[0].x
-        } else {
-            let p = w.positions();
-            2.0 * r - (p[1] - p[0]).norm()
-        }
-    };
-    let mut dmax = 0.0f64;
-    let mut fmax = 0.0f64;
-    let mut t_in = None;
-    let mut t_out = None;
-    for _ in 0..20_000 {
-        w.step().unwrap();
-        let d = overlap(&w);
-        if d > 0.0 {
-            if t_in.is_none() {
-                t_in = Some(w.time());
-            }
-            dmax = dmax.max(d);
-            fmax = fmax.max(w.forces()[0].x.abs());
-        } else if t_in.is_some() && t_out.is_none() {
-            t_out = Some(w.time());
-            break;
-        }
-    }
-    let duration = t_out.expect("contact ended") - t_in.expect("contact began");
-    let i = w.index_of(ids[0]).unwrap();
-    let rebound = w.velocities()[i].x.abs() / v;
+    let im = measure_impact(&mut w, r, v, wall, ids[0]);
     if sq {
         assert_eq!(w.sq_not_converged(), (0, 0));
     }
-    Impact {
-        delta_max: dmax,
-        force_max: fmax,
-        duration,
-        rebound,
-    }
+    im
 }
 
 /// Compare the superquadric sphere with the sphere path (0.5 %) and with the paper's numbers

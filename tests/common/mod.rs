@@ -70,3 +70,53 @@ pub fn add_box_walls(w: &mut World, h: f64, material: u32, lid: bool) {
         .unwrap();
     }
 }
+
+/// What a head-on impact along x did (Chung & Ooi tests 1–3 and their superquadric limit).
+pub struct Impact {
+    pub delta_max: f64,
+    pub force_max: f64,
+    pub duration: f64,
+    pub rebound: f64,
+}
+
+/// Step `w` through a head-on impact along x at speed `v` of spheres of radius `r`: particle 0
+/// against the plane x = 0 (`wall`) or particle 0 against particle 1 (centres on the x axis).
+/// Peak overlap and force on particle 0, contact duration (first to last step in contact),
+/// rebound ratio of the particle with id `id0`.
+pub fn measure_impact(w: &mut World, r: f64, v: f64, wall: bool, id0: u32) -> Impact {
+    let overlap = |w: &World| -> f64 {
+        if wall {
+            r - w.positions()[0].x
+        } else {
+            let p = w.positions();
+            2.0 * r - (p[1] - p[0]).norm()
+        }
+    };
+    let mut dmax = 0.0f64;
+    let mut fmax = 0.0f64;
+    let mut t_in = None;
+    let mut t_out = None;
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        let d = overlap(w);
+        if d > 0.0 {
+            if t_in.is_none() {
+                t_in = Some(w.time());
+            }
+            dmax = dmax.max(d);
+            fmax = fmax.max(w.forces()[0].x.abs());
+        } else if t_in.is_some() && t_out.is_none() {
+            t_out = Some(w.time());
+            break;
+        }
+    }
+    let duration = t_out.expect("contact ended") - t_in.expect("contact began");
+    let i = w.index_of(id0).unwrap();
+    let rebound = w.velocities()[i].x.abs() / v;
+    Impact {
+        delta_max: dmax,
+        force_max: fmax,
+        duration,
+        rebound,
+    }
+}
