@@ -5,8 +5,8 @@
 
 Reads DIR/repose.csv (one row per case) and DIR/surface_<case>.csv (the free-surface points of
 the fit), writes DIR/repose_angle.png (angle of repose vs beta, spheres as a dashed line),
-DIR/repose_height.png (heap height per case) and DIR/repose_surface.png (surface points and
-fitted lines)."""
+DIR/repose_height.png (heap height per case: spheres, clumps and the superquadric shapes of
+`--shapes`) and DIR/repose_surface.png (surface points and fitted lines)."""
 import csv
 import math
 import os
@@ -23,21 +23,28 @@ def main(d):
         rows = list(csv.DictReader(f))
     clumps = [r for r in rows if r["shape"] == "clump"]
     spheres = [r for r in rows if r["shape"] == "sphere"]
-    fig, ax = plt.subplots(figsize=(5, 4))
-    b = [float(r["beta"]) for r in clumps]
-    a = [float(r["angle_deg"]) for r in clumps]
-    ax.plot(b, a, "o-", label="six-sphere clumps")
-    for r in spheres:
-        ax.axhline(float(r["angle_deg"]), ls="--", color="gray", label="spheres (mu_r = 0)")
-    ax.set_xlabel("protruding coefficient beta")
-    ax.set_ylabel("angle of repose (deg)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(os.path.join(d, "repose_angle.png"), dpi=120)
+    if clumps:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        b = [float(r["beta"]) for r in clumps]
+        a = [float(r["angle_deg"]) for r in clumps]
+        ax.plot(b, a, "o-", label="six-sphere clumps")
+        for r in spheres:
+            ax.axhline(float(r["angle_deg"]), ls="--", color="gray", label="spheres (mu_r = 0)")
+        ax.set_xlabel("protruding coefficient beta")
+        ax.set_ylabel("angle of repose (deg)")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(os.path.join(d, "repose_angle.png"), dpi=120)
 
-    fig, ax = plt.subplots(figsize=(5, 4))
-    labels = [("sphere" if r["shape"] == "sphere" else f"b={float(r['beta']):.2f}") for r in rows]
+    def label(r):
+        return f"b={float(r['beta']):.2f}" if r["shape"] == "clump" else r["shape"]
+
+    def tag(r):
+        return f"b{float(r['beta']):.2f}" if r["shape"] == "clump" else r["shape"]
+
+    fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(rows)), 4))
+    labels = [label(r) for r in rows]
     ax.bar(labels, [float(r["heap_height_d"]) for r in rows])
     ax.set_ylabel("heap height (highest centre, D)")
     fig.tight_layout()
@@ -45,7 +52,7 @@ def main(d):
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for r, lab in zip(rows, labels):
-        p = os.path.join(d, "surface_" + ("sphere" if lab == "sphere" else "b" + lab[2:]) + ".csv")
+        p = os.path.join(d, "surface_" + tag(r) + ".csv")
         if not os.path.exists(p):
             continue
         with open(p) as f:

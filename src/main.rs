@@ -14,8 +14,8 @@ USAGE:
               [--checkpoint FILE] [--resume FILE]
     tsubu check SCENE.toml
     tsubu hash SCENE.toml [--steps N] [--threads N]
-    tsubu repose [--n N] [--radius R] [--betas B,B,..] [--no-spheres] [--out DIR]
-                 [--threads N]
+    tsubu repose [--n N] [--radius R] [--betas B,B,..] [--no-spheres]
+                 [--shapes all|K,K,..] [--out DIR] [--threads N]
     tsubu help | --help | -h
     tsubu --version
 
@@ -29,8 +29,10 @@ COMMANDS:
     repose   The angle-of-repose test (seed §4.2): for spheres (rolling friction 0) and
              six-sphere clumps of each β (default 0.2,0.3,0.4,0.5), fill a cylinder of radius
              R D (default 8) on a disk with N particles (default 1500), lift it, measure the
-             heap; writes repose.csv, repose.md and surface_<case>.csv to DIR (default
-             out/repose). Plots: python3 scripts/plot_repose.py DIR.
+             heap; with --shapes also superquadrics of the volume of a sphere of diameter D
+             (seed §4.4: sq-sphere, ellipsoid, cylinder, cube, box; `all`); `--betas none`
+             runs no clumps. Writes repose.csv, repose.md and surface_<case>.csv to DIR
+             (default out/repose). Plots: python3 scripts/plot_repose.py DIR.
 
 OPTIONS:
     --out DIR          Output directory of `run`.
@@ -386,6 +388,7 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
     let mut radius = 8.0;
     let mut betas = vec![0.2, 0.3, 0.4, 0.5];
     let mut spheres = true;
+    let mut sq_kinds: Vec<repose::SqKind> = Vec::new();
     let mut out = PathBuf::from("out/repose");
     let mut threads: Option<usize> = None;
     let mut it = argv.iter();
@@ -416,18 +419,36 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
             }
             "--betas" => {
                 let v = val("--betas")?;
-                betas = v
-                    .split(',')
-                    .map(|b| {
-                        b.trim()
-                            .parse::<f64>()
-                            .ok()
-                            .filter(|x| (0.0..=2.0).contains(x))
-                            .ok_or(format!("--betas: `{b}` is not a β in 0 ..= 2"))
-                    })
-                    .collect::<Result<_, _>>()?;
+                betas = if v == "none" {
+                    Vec::new()
+                } else {
+                    v.split(',')
+                        .map(|b| {
+                            b.trim()
+                                .parse::<f64>()
+                                .ok()
+                                .filter(|x| (0.0..=2.0).contains(x))
+                                .ok_or(format!("--betas: `{b}` is not a β in 0 ..= 2"))
+                        })
+                        .collect::<Result<_, _>>()?
+                };
             }
             "--no-spheres" => spheres = false,
+            "--shapes" => {
+                let v = val("--shapes")?;
+                sq_kinds = if v == "all" {
+                    repose::SqKind::ALL.to_vec()
+                } else {
+                    v.split(',')
+                        .map(|k| {
+                            repose::SqKind::from_name(k.trim()).ok_or(format!(
+                                "--shapes: `{k}` is not one of all, {}",
+                                repose::SqKind::ALL.map(|k| k.name()).join(", ")
+                            ))
+                        })
+                        .collect::<Result<_, _>>()?
+                };
+            }
             "--out" | "-o" => out = PathBuf::from(val("--out")?),
             "--threads" | "-j" => {
                 let v = val("--threads")?;
@@ -442,12 +463,14 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
         }
     }
     let mut shapes = Vec::new();
-    if spheres {
+    // The plain spheres are the clumps' reference (the volume of the largest β's clump).
+    if spheres && !betas.is_empty() {
         shapes.push(Shape::Sphere {
             beta_volume: betas.iter().cloned().fold(0.0, f64::max),
         });
     }
     shapes.extend(betas.iter().map(|&beta| Shape::Clump { beta }));
+    shapes.extend(sq_kinds.iter().map(|&k| Shape::Superquadric(k)));
     let d = 0.01;
     let r = in_pool(threads, || {
         let mut rows = Vec::new();
@@ -478,10 +501,7 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
         write("repose.csv", repose::csv(&rows, d))?;
         write("repose.md", repose::markdown(&rows, d))?;
         for o in &rows {
-            let tag = match o.beta.is_nan() {
-                true => "sphere".to_string(),
-                false => format!("b{:.2}", o.beta),
-            };
+            let tag = &o.tag;
             let mut s = String::from("r_d,z_d\n");
             for (r, z) in &o.surface {
                 s += &format!("{:.5},{:.5}\n", r / d, z / d);

@@ -34,8 +34,9 @@ use std::time::Instant;
 use tsubu_core::insert::{self, InitialVelocity, Region};
 use tsubu_core::math;
 use tsubu_core::shape::clump::ClumpTemplate;
+use tsubu_core::shape::superquadric::{SqParams, Superquadric};
 use tsubu_core::{
-    Capacity, ContactModel, Material, PairProps, ParticleSpec, Rolling, Wall, WallMotion,
+    Capacity, ContactModel, Material, PairProps, ParticleSpec, Rolling, SqSpec, Wall, WallMotion,
     WallShape, World, WorldConfig, V3,
 };
 
@@ -47,6 +48,79 @@ pub enum Shape {
     Sphere { beta_volume: f64 },
     /// The seed's six-sphere clump with protruding coefficient `beta`.
     Clump { beta: f64 },
+    /// A superquadric of the shape sweep (seed §4.4, Fig. 10), of the volume of a sphere of
+    /// diameter D.
+    Superquadric(SqKind),
+}
+
+/// The superquadric shapes of the sweep, all of the volume of a sphere of diameter `D`
+/// (proportions and exponents below; the seed's Fig. 10 shows four such shapes and a sphere
+/// without listing their parameters, so these are tsubu's choice, one per family that the
+/// seed names: sphere, ellipsoid, cylinder, box).
+///
+/// In `(|x/a|^n2 + |y/b|^n2)^(n1/n2) + |z/c|^n1 = 1` the exponent `n2` shapes the cross-section
+/// in the x-y plane and `n1` the profile along z: `n2 = 2, n1 ≫ 2` is a circular cylinder
+/// with flat ends, `n1 = n2 ≫ 2` a box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SqKind {
+    /// `a = b = c`, `n1 = n2 = 2`: the sphere through the superquadric path.
+    Sphere,
+    /// Prolate ellipsoid `a : b : c = 1 : 1 : 2`, `n1 = n2 = 2`.
+    Ellipsoid,
+    /// Cylinder-like, length = diameter (`a = b = c`), `n1 = 8`, `n2 = 2`.
+    Cylinder,
+    /// Cube-like, `a = b = c`, `n1 = n2 = 8`.
+    Cube,
+    /// Elongated box `a : b : c = 1 : 1 : 2`, `n1 = n2 = 8`.
+    Box,
+}
+
+impl SqKind {
+    /// All kinds, in table order.
+    pub const ALL: [SqKind; 5] = [
+        SqKind::Sphere,
+        SqKind::Ellipsoid,
+        SqKind::Cylinder,
+        SqKind::Cube,
+        SqKind::Box,
+    ];
+
+    /// The name used by `tsubu repose --shapes` and in the tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            SqKind::Sphere => "sq-sphere",
+            SqKind::Ellipsoid => "ellipsoid",
+            SqKind::Cylinder => "cylinder",
+            SqKind::Cube => "cube",
+            SqKind::Box => "box",
+        }
+    }
+
+    /// The kind of a name of [`SqKind::name`].
+    pub fn from_name(s: &str) -> Option<SqKind> {
+        SqKind::ALL.into_iter().find(|k| k.name() == s)
+    }
+
+    /// Half axes (relative) and exponents `(n1, n2)`.
+    fn proportions(self) -> ([f64; 3], f64, f64) {
+        match self {
+            SqKind::Sphere => ([1.0, 1.0, 1.0], 2.0, 2.0),
+            SqKind::Ellipsoid => ([1.0, 1.0, 2.0], 2.0, 2.0),
+            SqKind::Cylinder => ([1.0, 1.0, 1.0], 8.0, 2.0),
+            SqKind::Cube => ([1.0, 1.0, 1.0], 8.0, 8.0),
+            SqKind::Box => ([1.0, 1.0, 2.0], 8.0, 8.0),
+        }
+    }
+
+    /// The shape scaled to the volume of a sphere of diameter `d` (closed-form volume,
+    /// VALIDATION.md §5).
+    pub fn shape(self, d: f64) -> Result<Superquadric, tsubu_core::Error> {
+        let ([a, b, c], n1, n2) = self.proportions();
+        let unit = Superquadric::new(a, b, c, n1, n2)?;
+        let v = std::f64::consts::PI * d * d * d / 6.0;
+        let k = math::cbrt(v / unit.volume());
+        Superquadric::new(k * a, k * b, k * c, n1, n2)
+    }
 }
 
 impl Shape {
@@ -54,6 +128,16 @@ impl Shape {
         match *self {
             Shape::Sphere { .. } => "sphere".into(),
             Shape::Clump { beta } => format!("clump b={beta:.2}"),
+            Shape::Superquadric(k) => k.name().into(),
+        }
+    }
+
+    /// The file tag of the case (`surface_<tag>.csv`).
+    pub fn tag(&self) -> String {
+        match *self {
+            Shape::Sphere { .. } => "sphere".into(),
+            Shape::Clump { beta } => format!("b{beta:.2}"),
+            Shape::Superquadric(k) => k.name().into(),
         }
     }
 }
@@ -112,6 +196,8 @@ impl Params {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Outcome {
     pub label: String,
+    /// File tag of the case ([`Shape::tag`]).
+    pub tag: String,
     /// β (NaN for spheres).
     pub beta: f64,
     pub n: u32,
@@ -133,6 +219,8 @@ pub struct Outcome {
     pub wall_s: f64,
     /// Kinetic energy per particle at the end, in units of m g D.
     pub final_ke: f64,
+    /// Superquadric pair and wall solves that did not converge (no force that step).
+    pub not_converged: (u64, u64),
 }
 
 fn plane(point: V3, normal: V3, material: u32) -> Wall {
@@ -223,6 +311,7 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
     let r_disk = p.radius_d * d;
     let tau = math::sqrt(d / g);
     let lift_v = p.lift_speed.unwrap_or(0.2 * math::sqrt(g * d));
+    let mut sq = None;
     let (template, beta, rb, members) = match p.shape {
         Shape::Clump { beta } => {
             let t = ClumpTemplate::six_sphere(d, beta, 256).map_err(err)?;
@@ -234,20 +323,28 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
             let r = math::cbrt(t.volume * 3.0 / (4.0 * std::f64::consts::PI));
             (None, f64::NAN, r, 1u32)
         }
+        Shape::Superquadric(k) => {
+            let s = k.shape(d).map_err(err)?;
+            sq = Some(s);
+            (None, f64::NAN, s.bounding_radius(), 1u32)
+        }
     };
     let r_member = match p.shape {
         Shape::Clump { .. } => 0.5 * d,
-        Shape::Sphere { .. } => rb,
+        Shape::Sphere { .. } | Shape::Superquadric(_) => rb,
     };
+    // Bodies (clumps or superquadrics) or plain spheres.
+    let bodies = template.is_some() || sq.is_some();
     // Fill region: tall enough for random sequential addition at ~25 % of the bounding
     // spheres' volume.
     let r_fill = r_disk - rb - 0.05 * d;
     // Cylinder: the settled fill (solid fraction ~0.55) with room to spare, at least
     // `height_d` D.
     let v_solid = p.n as f64
-        * match &template {
-            Some(t) => t.volume,
-            None => 4.0 / 3.0 * std::f64::consts::PI * rb * rb * rb,
+        * match (&template, &sq) {
+            (Some(t), _) => t.volume,
+            (None, Some(s)) => s.volume(),
+            (None, None) => 4.0 / 3.0 * std::f64::consts::PI * rb * rb * rb,
         };
     let h_bed = v_solid / (0.55 * std::f64::consts::PI * r_disk * r_disk);
     let l_cyl = math::max(p.height_d * d, 1.3 * h_bed + 2.0 * d);
@@ -301,6 +398,16 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
         if let Some(t) = &template {
             w.enable_clumps(std::slice::from_ref(t), 1).map_err(err)?;
             w.add_clump(tsubu_core::ClumpSpec::at(
+                0,
+                V3::new(0.0, 0.0, 0.5 * z_top),
+                tsubu_core::rigid::Quat::IDENTITY,
+                m,
+            ))
+            .map_err(err)?;
+        } else if let Some(s) = sq {
+            w.enable_superquadrics(&[s], 1, SqParams::default())
+                .map_err(err)?;
+            w.add_superquadric(SqSpec::at(
                 0,
                 V3::new(0.0, 0.0, 0.5 * z_top),
                 tsubu_core::rigid::Quat::IDENTITY,
@@ -377,12 +484,16 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
         velocity: V3::ZERO,
         jitter: V3::new(0.05, 0.05, 0.05) * math::sqrt(g * d),
     };
-    let mass;
-    if let Some(t) = &template {
-        w.enable_clumps(std::slice::from_ref(t), p.n).map_err(err)?;
+    let mass = if bodies {
+        if let Some(t) = &template {
+            w.enable_clumps(std::slice::from_ref(t), p.n).map_err(err)?;
+        } else if let Some(s) = sq {
+            w.enable_superquadrics(&[s], p.n, SqParams::default())
+                .map_err(err)?;
+        }
         insert::fill_random_clumps(&mut w, region, &[(0, p.n)], m, vel, p.seed, 5000)
             .map_err(err)?;
-        mass = w.clump_masses()[0];
+        w.clump_masses()[0]
     } else {
         insert::fill_random(
             &mut w,
@@ -395,8 +506,8 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
             5000,
         )
         .map_err(err)?;
-        mass = w.masses()[0];
-    }
+        w.masses()[0]
+    };
     let steps_to = |t: f64| (t / dt).ceil() as u64;
     let step_err = |w: &World, e: tsubu_core::Error| crate::Error::Step {
         scene: format!("repose {}", p.shape.label()),
@@ -424,7 +535,7 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
             break;
         }
     }
-    let centres: Vec<V3> = if template.is_some() {
+    let centres: Vec<V3> = if bodies {
         w.clump_positions().to_vec()
     } else {
         w.positions().to_vec()
@@ -432,6 +543,7 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
     let (height, angle, surface, rms, on) = measure(&centres, r_disk, d);
     Ok(Outcome {
         label: p.shape.label(),
+        tag: p.shape.tag(),
         beta,
         n: p.n,
         on_disk: on,
@@ -445,17 +557,18 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
         particles: w.len() as u32,
         wall_s: t_wall.elapsed().as_secs_f64(),
         final_ke: ke,
+        not_converged: w.sq_not_converged(),
     })
 }
 
 /// The CSV table of a sweep.
 pub fn csv(rows: &[Outcome], d: f64) -> String {
     let mut s = String::from(
-        "shape,beta,n,on_disk,heap_height_m,heap_height_d,angle_deg,fit_points,fit_rms_m,steps,sim_time_s,particles,wall_s,final_ke_mgd\n",
+        "shape,beta,n,on_disk,heap_height_m,heap_height_d,angle_deg,fit_points,fit_rms_m,steps,sim_time_s,particles,wall_s,final_ke_mgd,not_converged_pair,not_converged_wall\n",
     );
     for o in rows {
         s += &format!(
-            "{},{},{},{},{:.6e},{:.4},{:.3},{},{:.3e},{},{:.4},{},{:.2},{:.2e}\n",
+            "{},{},{},{},{:.6e},{:.4},{:.3},{},{:.3e},{},{:.4},{},{:.2},{:.2e},{},{}\n",
             o.label.split(' ').next().unwrap_or(""),
             if o.beta.is_nan() {
                 String::new()
@@ -473,7 +586,9 @@ pub fn csv(rows: &[Outcome], d: f64) -> String {
             o.sim_time,
             o.particles,
             o.wall_s,
-            o.final_ke
+            o.final_ke,
+            o.not_converged.0,
+            o.not_converged.1
         );
     }
     s

@@ -10,10 +10,14 @@
 //! shape-blind result (all cases equal within noise) fails them. The angles are low because
 //! these clumps are round: one β = 0.5 clump on a plane already tips at 9° (see
 //! tests/clump_world.rs), and the heap is two to three particles high on a 5 D disk.
-use tsubu::repose::{run, Outcome, Params, Shape};
+use tsubu::repose::{run, Outcome, Params, Shape, SqKind};
 
 fn case(shape: Shape) -> Outcome {
-    let o = run(&Params::reduced(shape, 300)).unwrap();
+    case_n(shape, 300)
+}
+
+fn case_n(shape: Shape, n: u32) -> Outcome {
+    let o = run(&Params::reduced(shape, n)).unwrap();
     println!(
         "{}: on disk {}, heap height {:.2} D, angle {:.1} deg ({} points, rms {:.2} D), {} steps, {:.1} s",
         o.label,
@@ -25,6 +29,7 @@ fn case(shape: Shape) -> Outcome {
         o.steps,
         o.wall_s
     );
+    println!("  not converged (pair, wall): {:?}", o.not_converged);
     o
 }
 
@@ -68,6 +73,52 @@ fn repose_angle_grows_with_beta_and_spheres_flow_out() {
     );
     // A heap at rest (kinetic energy per particle on the disk below 1e-4 m g D).
     for o in [&sphere, &b02, &b05] {
+        assert!(
+            o.final_ke < 1e-4,
+            "{}: still moving ({:.1e} m g D)",
+            o.label,
+            o.final_ke
+        );
+    }
+}
+
+/// The superquadric shape sweep (seed §4.4, Fig. 13), reduced: 150 particles of the volume of a
+/// sphere of diameter D on the 5 D disk. Measured at commit time (loaded machine, 66 s for the
+/// three): superquadric spheres flow out (15 left, height 0.50 D, 0°), cylinders (n1 = 8,
+/// n2 = 2) 119 left, 1.97 D, 16.4°; cubes (n = 8) 131 left, 2.06 D, 8.4°. The margins are about
+/// half the measured differences.
+#[test]
+fn repose_heap_depends_on_the_superquadric_shape() {
+    let d = 0.01;
+    let sphere = case_n(Shape::Superquadric(SqKind::Sphere), 150);
+    let cyl = case_n(Shape::Superquadric(SqKind::Cylinder), 150);
+    let cube = case_n(Shape::Superquadric(SqKind::Cube), 150);
+    for o in [&cyl, &cube] {
+        assert!(
+            o.heap_height > sphere.heap_height + 0.7 * d,
+            "{}: heap height {:.2} D vs spheres {:.2} D",
+            o.label,
+            o.heap_height / d,
+            sphere.heap_height / d
+        );
+        assert!(
+            o.on_disk > 4 * sphere.on_disk.max(1),
+            "{}: {} on the disk vs {} spheres",
+            o.label,
+            o.on_disk,
+            sphere.on_disk
+        );
+    }
+    assert!(
+        angle(&cyl) > angle(&sphere) + 8.0,
+        "cylinders pile steeper than spheres: {:.1} vs {:.1}",
+        angle(&cyl),
+        angle(&sphere)
+    );
+    assert_eq!(sphere.not_converged, (0, 0));
+    // Rolling spheres (no rolling friction) need not come to rest; the heaps must.
+    for o in [&cyl, &cube] {
+        assert_eq!(o.not_converged.0, 0, "{}: pair solves failed", o.label);
         assert!(
             o.final_ke < 1e-4,
             "{}: still moving ({:.1e} m g D)",

@@ -113,10 +113,11 @@ fn bad_superquadric_scenes_are_refused_with_the_key() {
     assert!(e.contains("no radius"), "{e}");
     let e = err(&BASE.replace(
         "[[superquadric]]\nname = \"ellipsoid\"",
-        "[[wall]]\ntype = \"disk\"\ncenter = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
-         radius = 0.001\nmaterial = \"steel\"\n[[superquadric]]\nname = \"ellipsoid\"",
+        "[[wall]]\ntype = \"rect\"\ncenter = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
+         u = [1.0, 0.0, 0.0]\nhalf_u = 0.001\nhalf_v = 0.001\nmaterial = \"steel\"\n\
+         [[superquadric]]\nname = \"ellipsoid\"",
     ));
-    assert!(e.contains("disk wall"), "{e}");
+    assert!(e.contains("rect wall"), "{e}");
     let e = err(&format!(
         "{BASE}\n[[clump]]\nname = \"b\"\nsix_sphere = {{ diameter = 0.001, beta = 0.3 }}\n"
     ));

@@ -1060,3 +1060,83 @@ fn warm_plane_separation_is_never_wrong() {
     println!("{plane} of {apart} separated pairs decided by the warm plane");
     assert!(plane > apart / 5, "{plane} of {apart}");
 }
+
+/// Box-like bodies (n = 8, the repose test's cube) against the inside of a cylinder of
+/// 6 body sizes, with the iteration cap cut to 3 so that many solves stop unconverged: the
+/// deepest iterate is then the contact — a surface point, so never deeper than the true
+/// extreme (the converged solve), and close to it; a converged solve stays exact.
+#[test]
+fn cylinder_wall_fallback_is_the_deepest_iterate() {
+    let cube = Superquadric::new(4e-3, 4e-3, 4e-3, 8.0, 8.0).unwrap();
+    let rc = 0.05;
+    let mut rng = Rng::new(7);
+    let capped = SqParams {
+        max_iter: 3,
+        ..SqParams::default()
+    };
+    let (mut failed, mut worst) = (0, 0.0f64);
+    let n = 2000;
+    for k in 0..n {
+        let th = rng.range(0.0, std::f64::consts::TAU);
+        let dir = V3::new(th.cos(), th.sin(), 0.0);
+        // Half the poses with a face nearly against the wall, as a settled cube lies.
+        let q = if k % 2 == 0 {
+            random_quat(&mut rng)
+        } else {
+            let tilt = Quat::from_axis_angle(
+                V3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                ),
+                rng.range(0.0, 0.3),
+            );
+            tilt * Quat::from_axis_angle(V3::Z, th)
+        };
+        let ps = pose(dir * (rc - rng.range(3.0e-3, 4.5e-3)), q);
+        let full = sq_cylinder(
+            &cube,
+            &ps,
+            V3::ZERO,
+            V3::Z,
+            rc,
+            CylinderSide::Inside,
+            &SqParams::default(),
+        );
+        assert!(full.converged);
+        let o = sq_cylinder(
+            &cube,
+            &ps,
+            V3::ZERO,
+            V3::Z,
+            rc,
+            CylinderSide::Inside,
+            &capped,
+        );
+        if o.converged {
+            assert_eq!(o.contact, full.contact);
+            continue;
+        }
+        failed += 1;
+        let exact = full.contact.map_or(0.0, |c| c.overlap);
+        match o.contact {
+            Some(c) => {
+                assert!(c.overlap > 0.0);
+                assert!(
+                    c.overlap <= exact + 1e-15,
+                    "fallback {} deeper than {exact}",
+                    c.overlap
+                );
+                worst = worst.max(exact - c.overlap);
+            }
+            None => worst = worst.max(exact),
+        }
+    }
+    println!("{failed} of {n} stopped at 3 iterations; worst fallback shortfall {worst:.2e} m");
+    assert!(failed > n / 10, "the cap should stop many solves: {failed}");
+    // Measured 5.2e-5 m (1.3 % of the half size) at the commit that added the fallback.
+    assert!(
+        worst < 1e-4,
+        "fallback shortfall {worst} m (body half size 4e-3)"
+    );
+}

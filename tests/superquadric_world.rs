@@ -179,6 +179,15 @@ const RHO: f64 = 2500.0;
 /// `mu_r > 0` elastic-plastic rolling resistance (Ai et al. model C), which takes the energy
 /// out of the rocking of a body that rolls without slipping on its single contact point.
 fn on_floor(shape: Superquadric, z: f64, q: Quat, dt: f64, mu_r: f64) -> World {
+    let floor = WallShape::Plane {
+        point: V3::ZERO,
+        normal: V3::Z,
+    };
+    on_wall(shape, z, q, dt, mu_r, floor)
+}
+
+/// [`on_floor`] with another floor shape.
+fn on_wall(shape: Superquadric, z: f64, q: Quat, dt: f64, mu_r: f64, floor: WallShape) -> World {
     let rb = shape.bounding_radius();
     let mut cfg = WorldConfig::new(
         dt,
@@ -201,10 +210,7 @@ fn on_floor(shape: Superquadric, z: f64, q: Quat, dt: f64, mu_r: f64) -> World {
     w.add_material(Material::new(E, NU, RHO)).unwrap();
     let rigid = w.add_material(Material::rigid()).unwrap();
     w.add_wall(Wall {
-        shape: WallShape::Plane {
-            point: V3::ZERO,
-            normal: V3::Z,
-        },
+        shape: floor,
         material: rigid,
         motion: WallMotion::default(),
     })
@@ -242,6 +248,55 @@ fn ellipsoid_rests_on_its_flat_side_at_height_c() {
     assert!(w.clump_velocities()[0].norm() < 1e-5);
     assert!(tilt_deg(w.clump_orientations()[0], V3::Z) < 1e-3);
     assert_eq!(w.sq_not_converged(), (0, 0));
+}
+
+/// A disk wall is the plane's face where the body's centre projects inside it: an ellipsoid
+/// on a disk follows the same bits as on a plane; one placed with its centre past the rim
+/// falls through the disk's plane; one under the disk bounces off its lower face.
+#[test]
+fn disk_wall_supports_a_superquadric_over_its_face_only() {
+    let (a, b, c) = (2e-3, 1.5e-3, 1e-3);
+    let s = Superquadric::new(a, b, c, 2.0, 2.0).unwrap();
+    let disk = |cx: f64, radius: f64| WallShape::Disk {
+        center: V3::new(cx, 0.0, 0.0),
+        normal: V3::Z,
+        radius,
+    };
+    let mut on_plane = on_floor(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0);
+    let mut on_disk = on_wall(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0, disk(0.0, 5e-3));
+    on_plane.run(20_000).unwrap();
+    on_disk.run(20_000).unwrap();
+    assert_eq!(on_plane.state_hash(), on_disk.state_hash());
+    let z_rest = on_disk.clump_positions()[0].z;
+    assert!((z_rest - c).abs() < 0.01 * c, "rests at {z_rest}");
+    // Centre 3 mm from the centre of a 2 mm disk (the body still reaches 1 mm over it): no
+    // support; in 10 ms it falls 0.49 mm.
+    let mut past = on_wall(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0, disk(-3e-3, 2e-3));
+    past.run(5_000).unwrap();
+    let z = past.clump_positions()[0].z;
+    println!("past the rim: z = {z:.4e} (rest height {z_rest:.4e})");
+    assert!(z < c - 0.4e-3, "centre past the rim held at {z}");
+    // Under the disk, moving up at 0.1 m/s with 0.1 mm to go (free flight would rise 0.5 mm):
+    // the lower face turns it back.
+    let mut under = on_wall(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0, disk(0.0, 5e-3));
+    let id = under
+        .add_superquadric(SqSpec {
+            velocity: V3::new(0.0, 0.0, 0.1),
+            ..SqSpec::at(0, V3::new(0.0, 0.0, -c - 1e-4), Quat::IDENTITY, 0)
+        })
+        .unwrap();
+    assert_eq!(id, 1);
+    let mut z_top = f64::MIN;
+    for _ in 0..1500 {
+        under.step().unwrap();
+        z_top = z_top.max(under.clump_positions()[1].z);
+    }
+    let vz = under.clump_velocities()[1].z;
+    println!("under the disk: highest centre {z_top:.4e}, v_z {vz:.3e}");
+    assert!(z_top < -c + 1e-5, "went through the lower face: {z_top}");
+    assert!(z_top > -c - 1e-4, "never reached the face: {z_top}");
+    assert!(vz < 0.0);
+    assert_eq!(under.sq_not_converged(), (0, 0));
 }
 
 #[test]
@@ -593,17 +648,19 @@ fn unsupported_walls_and_combinations_are_refused() {
     let mut w = on_floor(s, 2e-3, Quat::IDENTITY, 1e-6, 0.0);
     let e = w
         .add_wall(Wall {
-            shape: WallShape::Disk {
+            shape: WallShape::Rect {
                 center: V3::ZERO,
                 normal: V3::Z,
-                radius: 1e-3,
+                u: V3::X,
+                half_u: 1e-3,
+                half_v: 1e-3,
             },
             material: 1,
             motion: WallMotion::default(),
         })
         .unwrap_err();
     assert!(matches!(e, Error::Unsupported { .. }), "{e}");
-    assert!(e.to_string().contains("disk wall"), "{e}");
+    assert!(e.to_string().contains("rect wall"), "{e}");
     let e = w
         .enable_superquadrics(&[s], 2, SqParams::default())
         .unwrap_err();

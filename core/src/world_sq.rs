@@ -240,14 +240,10 @@ impl Sqs {
 /// Refuse wall kinds the superquadric narrow phase does not handle.
 pub(crate) fn check_wall_shape(shape: &WallShape) -> Result<()> {
     match shape {
-        WallShape::Plane { .. } | WallShape::Cylinder { .. } => Ok(()),
+        WallShape::Plane { .. } | WallShape::Cylinder { .. } | WallShape::Disk { .. } => Ok(()),
         WallShape::Rect { .. } => Err(Error::Unsupported {
             what: "a rect wall in a world with superquadric particles (superquadrics collide \
-                   with plane and cylinder walls only)",
-        }),
-        WallShape::Disk { .. } => Err(Error::Unsupported {
-            what: "a disk wall in a world with superquadric particles (superquadrics collide \
-                   with plane and cylinder walls only)",
+                   with plane, disk and cylinder walls only)",
         }),
     }
 }
@@ -264,7 +260,7 @@ impl World {
     /// Switch superquadric particles on: register the shapes and reserve room for `max_bodies`
     /// of them; `params` is the narrow-phase speed/accuracy knob. Once per world, before any
     /// superquadric is added. Refused: no shape, a bounding radius above `max_radius`, clumps
-    /// already on (not combined yet), mesh walls, rect or disk walls (also added later),
+    /// already on (not combined yet), mesh walls, rect walls (also added later),
     /// [`crate::ExitPolicy::Remove`], Hertz with [`CurvatureRadius::Skip`].
     pub fn enable_superquadrics(
         &mut self,
@@ -366,7 +362,7 @@ impl World {
     }
 
     /// Superquadric pair solves that did not converge (no force that step), and cylinder-wall
-    /// solves that did not converge.
+    /// solves that did not converge (the deepest iterate gives the force that step).
     pub fn sq_not_converged(&self) -> (u64, u64) {
         (self.sqs.not_converged, self.sqs.wall_not_converged)
     }
@@ -687,17 +683,36 @@ impl World {
                         CylinderSide::Outside
                     };
                     let o = sq_cylinder(&sh, &pose, base, axis, radius, side, &params);
+                    // Not converged: counted; the deepest iterate is the contact.
                     if !o.converged {
                         wnc += 1;
-                        continue;
                     }
                     o.contact.filter(|c| {
                         let s = (c.point - base).dot(axis);
                         (0.0..=length).contains(&s)
                     })
                 }
+                // The disk's face, on the side of the particle's centre, while the centre
+                // projects inside the disk; the rim is not a contact (a body whose centre
+                // has passed the rim leaves the face and falls).
+                WallShape::Disk {
+                    center,
+                    normal,
+                    radius,
+                } => {
+                    let c0 = center + off;
+                    let d = self.pos[p] - c0;
+                    let s = d.dot(normal);
+                    let inside = (d - normal * s).norm2() <= radius * radius;
+                    let face = if s >= 0.0 { normal } else { -normal };
+                    if inside {
+                        sq_plane(&sh, &pose, c0, face, &params)
+                    } else {
+                        None
+                    }
+                }
                 // Refused at creation (check_wall_shape).
-                WallShape::Rect { .. } | WallShape::Disk { .. } => None,
+                WallShape::Rect { .. } => None,
             };
             let Some(c) = wc else {
                 for x in h[..stride].iter_mut() {

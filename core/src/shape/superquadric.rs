@@ -1588,7 +1588,8 @@ pub struct SqCylinderOutcome {
     pub contact: Option<SqWallContact>,
     /// Fixed-point iterations used.
     pub iterations: u32,
-    /// Whether the radial direction converged within the cap (else no contact is reported).
+    /// Whether the radial direction converged within the cap; if not, `contact` is the
+    /// deepest iterate's (the fallback), or `None` when that one is apart.
     pub converged: bool,
 }
 
@@ -1634,10 +1635,15 @@ pub fn sq_cylinder(
         CylinderSide::Inside => 1.0,
         CylinderSide::Outside => -1.0,
     };
+    // Fixed point e ← radial direction of the support point in direction e. Its rate is
+    // about (the body's local radius of curvature) / (cylinder radius), so it can fail on the
+    // near-flat faces of box-like bodies; the fallback is the deepest iterate (largest
+    // radial distance), still reported as not converged.
     let mut it = 0u32;
     let mut s = pose.position;
     let mut sb = V3::ZERO;
     let mut converged = false;
+    let mut best: Option<(f64, V3, V3, V3)> = None; // (depth, s, sb, e)
     while it < p.max_iter {
         it += 1;
         sb = sq.support(pose.orientation.rotate_inv(e * sign));
@@ -1651,9 +1657,20 @@ pub fn sq_cylinder(
             converged = true;
             break;
         }
+        let depth = sign * radial(s).norm();
+        if best.is_none_or(|b| depth > b.0) {
+            best = Some((depth, s, sb, e));
+        }
     }
     if !converged {
-        return out(None, it, false);
+        match best {
+            Some((_, bs, bsb, be)) => {
+                s = bs;
+                sb = bsb;
+                e = be;
+            }
+            None => return out(None, it, false),
+        }
     }
     let rho = radial(s).norm();
     let ov = match side {
@@ -1661,7 +1678,7 @@ pub fn sq_cylinder(
         CylinderSide::Outside => radius - rho,
     };
     if ov <= 0.0 {
-        return out(None, it, true);
+        return out(None, it, converged);
     }
     let normal = e * sign;
     out(
@@ -1673,6 +1690,6 @@ pub fn sq_cylinder(
             radius: sq.curvature_radius(sb, p.curvature, p.radius_cap),
         }),
         it,
-        true,
+        converged,
     )
 }
