@@ -203,8 +203,74 @@ pub fn particles_vtk(world: &World, fmt: VtkFormat, title: &str) -> Vec<u8> {
                 .map(|&x| saturating_i32(x)),
             9,
         );
+        body_fields(world, &mut v);
     }
     v.buf
+}
+
+/// With clumps or superquadrics on: each particle's body (−1 for a free sphere) and the
+/// body's orientation quaternion (w, x, y, z; body → world; identity for a free sphere); with
+/// superquadrics also the shape index (−1 for a sphere), half axes and exponents (n1, n2), so
+/// that a glyph can draw each body. Sphere-only worlds write none of these.
+fn body_fields(world: &World, v: &mut Vtk) {
+    let bodies = world.particle_bodies();
+    if bodies.is_empty() {
+        return;
+    }
+    let q = world.clump_orientations();
+    let quat = |i: usize| match bodies[i] {
+        tsubu_core::NO_BODY => tsubu_core::rigid::Quat::IDENTITY,
+        b => q[b as usize],
+    };
+    let n = bodies.len();
+    v.line("SCALARS body int 1");
+    v.line("LOOKUP_TABLE default");
+    v.i32s(
+        bodies.iter().map(|&b| match b {
+            tsubu_core::NO_BODY => -1,
+            b => saturating_i32(b),
+        }),
+        9,
+    );
+    v.line("SCALARS orientation double 4");
+    v.line("LOOKUP_TABLE default");
+    v.f64s(
+        (0..n).flat_map(|i| {
+            let q = quat(i);
+            [q.w, q.x, q.y, q.z]
+        }),
+        8,
+    );
+    let shapes = world.particle_shapes();
+    if shapes.is_empty() {
+        return;
+    }
+    let sq = world.sq_shapes();
+    let shape = |i: usize| sq.get(shapes[i] as usize);
+    v.line("SCALARS shape int 1");
+    v.line("LOOKUP_TABLE default");
+    v.i32s(
+        shapes.iter().map(|&k| match k {
+            tsubu_core::NO_SHAPE => -1,
+            k => saturating_i32(k),
+        }),
+        9,
+    );
+    let r = world.radii();
+    let axes: Vec<V3> = (0..n)
+        .map(|i| shape(i).map_or(V3::new(r[i], r[i], r[i]), |s| s.half_axes()))
+        .collect();
+    v.line("VECTORS half_axes double");
+    v.v3s(&axes);
+    v.line("SCALARS exponents double 2");
+    v.line("LOOKUP_TABLE default");
+    v.f64s(
+        (0..n).flat_map(|i| {
+            let (n1, n2) = shape(i).map_or((2.0, 2.0), |s| s.exponents());
+            [n1, n2]
+        }),
+        8,
+    );
 }
 
 /// Write the particles of `world` to a VTK file.

@@ -96,28 +96,26 @@ fn read_vtk(path: &Path) -> Vtk {
             "SCALARS" => {
                 let l = next_line(&mut pos);
                 assert_eq!(l, "LOOKUP_TABLE default");
+                // Components per value (1 ..= 4), the count encoded below the markers.
+                let comps: usize = w.get(3).map_or(1, |c| c.parse().unwrap());
                 (
-                    usize::MAX,
+                    usize::MAX - 1 - comps,
                     if w[2] == "double" { 8 } else { 4 },
                     w[2] == "double",
                 )
             }
-            "VECTORS" => (usize::MAX - 1, 8, true),
+            "VECTORS" => (usize::MAX - 1 - 3, 8, true),
             k => panic!("unexpected keyword {k} in {}", path.display()),
         };
         // Data arrays: their length follows the last POINT_DATA / CELL_DATA.
-        let count = if count >= usize::MAX - 1 {
+        let count = if count >= usize::MAX - 5 {
             let n: usize = sections
                 .iter()
                 .rev()
                 .find(|(l, _)| l.starts_with("POINT_DATA") || l.starts_with("CELL_DATA"))
                 .map(|(l, _)| l.split_whitespace().nth(1).unwrap().parse().unwrap())
                 .unwrap();
-            if count == usize::MAX {
-                n
-            } else {
-                3 * n
-            }
+            (usize::MAX - 1 - count) * n
         } else {
             count
         };
@@ -151,12 +149,92 @@ fn read_vtk(path: &Path) -> Vtk {
 }
 
 impl Vtk {
+    fn has(&self, prefix: &str) -> bool {
+        self.sections.iter().any(|(l, _)| l.starts_with(prefix))
+    }
+
     fn get(&self, prefix: &str) -> &(String, Vec<f64>) {
         self.sections
             .iter()
             .find(|(l, _)| l.starts_with(prefix))
             .unwrap_or_else(|| panic!("no section {prefix}"))
     }
+}
+
+/// Bodies in the particle VTK: each particle's body, its orientation quaternion (the
+/// library's bits), shape index, half axes and exponents; a sphere-only scene writes none.
+#[test]
+fn superquadric_snapshots_carry_body_orientation_and_shape() {
+    let out = out_dir("sq_vtk");
+    let scene = root().join("scenes/superquadric_pour.toml");
+    let o = bin()
+        .arg("run")
+        .arg(&scene)
+        .args(["--steps", "2000", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v = read_vtk(&out.join("particles_00002000.vtk"));
+    let mut w = Scene::load(&scene).unwrap().build().unwrap();
+    w.run(2000).unwrap();
+    let n = w.len();
+    let body = &v.get("SCALARS body int 1").1;
+    let quat = &v.get("SCALARS orientation double 4").1;
+    let shape = &v.get("SCALARS shape int 1").1;
+    let axes = &v.get("VECTORS half_axes double").1;
+    let expo = &v.get("SCALARS exponents double 2").1;
+    assert_eq!((body.len(), quat.len(), shape.len()), (n, 4 * n, n));
+    assert_eq!((axes.len(), expo.len()), (3 * n, 2 * n));
+    let q = w.clump_orientations();
+    let mut seen = vec![false; w.clump_count()];
+    let mut spheres = 0;
+    for i in 0..n {
+        let qi = &quat[4 * i..4 * i + 4];
+        let ax = &axes[3 * i..3 * i + 3];
+        let ex = &expo[2 * i..2 * i + 2];
+        match body[i] {
+            b if b < 0.0 => {
+                spheres += 1;
+                assert_eq!(qi, [1.0, 0.0, 0.0, 0.0]);
+                assert_eq!(shape[i], -1.0);
+                assert_eq!(ax, [0.0008; 3]);
+                assert_eq!(ex, [2.0, 2.0]);
+            }
+            b => {
+                let b = b as usize;
+                assert!(!seen[b], "body {b} twice");
+                seen[b] = true;
+                assert_eq!(qi, [q[b].w, q[b].x, q[b].y, q[b].z], "body {b}");
+                match shape[i] {
+                    0.0 => {
+                        assert_eq!(ax, [0.0012, 0.0009, 0.0006]);
+                        assert_eq!(ex, [2.0, 2.0]);
+                    }
+                    1.0 => {
+                        assert_eq!(ax, [0.0008; 3]);
+                        assert_eq!(ex, [8.0, 8.0]);
+                    }
+                    k => panic!("shape {k}"),
+                }
+            }
+        }
+    }
+    assert_eq!(spheres, 10);
+    assert!(seen.iter().all(|&x| x));
+    assert_eq!(shape.iter().filter(|&&k| k == 0.0).count(), 25);
+    // A world without bodies writes no body fields.
+    let out = out_dir("sphere_vtk");
+    let o = bin()
+        .arg("run")
+        .arg(small_box())
+        .args(["--steps", "10", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v = read_vtk(&out.join("particles_00000010.vtk"));
+    assert!(!v.has("SCALARS body") && !v.has("SCALARS orientation"));
 }
 
 #[test]

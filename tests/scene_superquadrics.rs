@@ -2,65 +2,7 @@
 //! (docs/SCENES.md).
 use tsubu::scene::Scene;
 
-const BASE: &str = r#"
-name = "superquadrics"
-[simulation]
-dt = 2e-6
-steps = 200
-seed = 5
-[domain]
-lo = [-0.012, -0.012, -0.012]
-hi = [0.012, 0.012, 0.04]
-[materials.glass]
-youngs_modulus = 5e6
-poisson_ratio = 0.3
-density = 2500.0
-[materials.steel]
-rigid = true
-[[wall]]
-type = "plane"
-point = [0.0, 0.0, -0.012]
-normal = [0.0, 0.0, 1.0]
-material = "steel"
-[[wall]]
-type = "cylinder"
-base = [0.0, 0.0, -0.012]
-axis = [0.0, 0.0, 1.0]
-radius = 0.0115
-length = 0.05
-material = "steel"
-[[superquadric]]
-name = "ellipsoid"
-half_axes = [0.0012, 0.0009, 0.0006]
-[[superquadric]]
-name = "box"
-half_axes = [0.0008, 0.0008, 0.0008]
-n1 = 8.0
-n2 = 8.0
-[superquadric_solver]
-tolerance = 1e-10
-max_iterations = 30
-curvature = "gaussian"
-[[insert]]
-type = "random"
-superquadric = "ellipsoid"
-count = 25
-region = { cylinder = { center = [0.0, 0.0], radius = 0.009, z_lo = -0.010, z_hi = 0.03 } }
-material = "glass"
-velocity = [0.0, 0.0, -0.2]
-[[insert]]
-type = "random"
-superquadric = "box"
-count = 15
-region = { cylinder = { center = [0.0, 0.0], radius = 0.009, z_lo = -0.010, z_hi = 0.03 } }
-material = "glass"
-[[insert]]
-type = "random"
-radius = 0.0008
-count = 10
-region = { box = { lo = [-0.008, -0.008, -0.010], hi = [0.008, 0.008, 0.03] } }
-material = "glass"
-"#;
+const BASE: &str = include_str!("../scenes/superquadric_pour.toml");
 
 #[test]
 fn superquadric_scene_builds_runs_and_repeats() {
