@@ -848,3 +848,57 @@ fn sphere_against_superquadric_conserves_momentum() {
     );
     assert_eq!(w.sq_not_converged(), (0, 0));
 }
+
+/// `World::energy`, `contact_count` and `wall_contact_count` include superquadric contacts: two
+/// ellipsoids meet head-on along their long axes (elastic Hertz, no damping, R* constant on the
+/// axis): during the contact the kinetic energy goes into the contacts' elastic energy and
+/// back, the total staying constant; one ellipsoid pressed on a plane is one wall contact.
+#[test]
+fn energy_and_contact_counts_include_superquadric_contacts() {
+    let m = Material::new(7.0e10, 0.3, 2700.0);
+    let (a, b, c) = (0.01, 0.008, 0.006);
+    let v = 0.5;
+    let s = Superquadric::new(a, b, c, 2.0, 2.0).unwrap();
+    let mut w = world(2e-8, a, 0.2, 3, hertz_elastic(), pair(1.0, 0.0), m);
+    w.enable_superquadrics(&[s], 3, SqParams::default())
+        .unwrap();
+    for sx in [-1.0, 1.0] {
+        w.add_superquadric(SqSpec {
+            velocity: V3::new(-sx * v, 0.0, 0.0),
+            ..SqSpec::at(0, V3::new(sx * (a + 2e-6), 0.0, 0.0), Quat::IDENTITY, 0)
+        })
+        .unwrap();
+    }
+    let e0 = w.energy().total();
+    assert_eq!(w.energy().elastic, 0.0);
+    assert_eq!(w.contact_count(), 0);
+    let (mut el_max, mut drift, mut touched) = (0.0f64, 0.0f64, false);
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        let e = w.energy();
+        drift = drift.max((e.total() - e0).abs() / e0);
+        el_max = el_max.max(e.elastic);
+        if w.contact_count() == 1 {
+            touched = true;
+        } else if touched {
+            break;
+        }
+    }
+    println!(
+        "elastic max {:.4e} of {e0:.4e} J, total drift {drift:.2e}",
+        el_max
+    );
+    assert!(touched, "no contact");
+    assert_eq!(w.contact_count(), 0, "still in contact");
+    assert!(
+        el_max > 0.95 * e0,
+        "elastic energy at most {el_max} of {e0}"
+    );
+    assert!(drift < 1e-3, "total energy drift {drift}");
+    assert_eq!(w.wall_contact_count(), 0);
+    // On a plane under gravity: one wall contact with elastic energy.
+    let mut w = on_floor(s, c - 1e-6, Quat::IDENTITY, 1e-6, 0.0);
+    w.step().unwrap();
+    assert_eq!((w.contact_count(), w.wall_contact_count()), (0, 1));
+    assert!(w.energy().elastic > 0.0);
+}

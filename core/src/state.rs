@@ -108,7 +108,7 @@ impl World {
             e.kinetic_rotational += kr;
             e.potential_gravity += pg;
         }
-        e.elastic = self.elastic_energy() + self.mesh_elastic_energy();
+        e.elastic = self.elastic_energy() + self.mesh_elastic_energy() + self.sq_contacts().0;
         e
     }
 
@@ -221,7 +221,8 @@ impl World {
         )
     }
 
-    /// Number of particle-particle contacts (overlapping pairs) in the current state.
+    /// Number of particle-particle contacts (overlapping pairs) in the current state, sphere
+    /// pairs and superquadric pairs (a superquadric pair counts when its solve finds contact).
     pub fn contact_count(&self) -> u64 {
         (0..self.lists.pair_i.len())
             .filter(|&k| {
@@ -229,6 +230,7 @@ impl World {
                     .is_some()
             })
             .count() as u64
+            + self.sq_contacts().1
     }
 
     /// Number of particle-wall contacts in the current state.
@@ -245,6 +247,7 @@ impl World {
                 .is_some()
             })
             .count() as u64
+            + self.sq_contacts().2
     }
 
     /// FNV-1a 64 over the canonical little-endian bytes of the whole dynamic state: step, ids,

@@ -36,8 +36,8 @@ use crate::math;
 use crate::rigid::Quat;
 use crate::shape::clump::{ClumpTemplate, MassMethod, Sphere};
 use crate::shape::superquadric::{
-    sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqParams, SqStatus,
-    Superquadric, Warm,
+    sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqOutcome, SqParams,
+    SqStatus, SqWallContact, Superquadric, Warm,
 };
 use crate::vec3::V3;
 use crate::wall::WallShape;
@@ -535,6 +535,224 @@ impl Sqs {
 }
 
 impl World {
+    /// The narrow-phase shape of particle `i` (a sphere partner is the superquadric
+    /// n1 = n2 = 2, a = b = c = r).
+    fn sq_shape_of(&self, i: usize) -> Superquadric {
+        let s = self.sqs.shape_of[i];
+        if s == NO_SHAPE {
+            Superquadric::sphere(self.radius[i]).unwrap_or(self.sqs.shapes[0])
+        } else {
+            self.sqs.shapes[s as usize]
+        }
+    }
+
+    /// Narrow phase of the superquadric list entry `(a, b)` with the warm start kept in its
+    /// history `h` (read only).
+    fn sq_pair_solve(&self, a: usize, b: usize, h: &[f64], params: &SqParams) -> SqOutcome {
+        let stride = self.stride as usize;
+        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
+        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        let warm = if h[stride + 4] == 1.0 {
+            Some(Warm {
+                x0_a: V3::new(h[stride], h[stride + 1], h[stride + 2]),
+                lambda: h[stride + 3],
+            })
+        } else {
+            None
+        };
+        sq_pair(
+            &self.sq_shape_of(a),
+            &pa,
+            &self.sq_shape_of(b),
+            &pb,
+            warm,
+            params,
+        )
+    }
+
+    /// The contact law's geometry of a superquadric pair in contact.
+    fn sq_pair_geom(&self, a: usize, b: usize, c: &Hit) -> Geom {
+        let model = &self.cfg.contact;
+        let (ra, rb) = (self.radius[a], self.radius[b]);
+        let (ma, mb) = (self.mass[a], self.mass[b]);
+        let r_star = if c.r_star.is_finite() && c.r_star > 0.0 {
+            c.r_star
+        } else {
+            ra * rb / (ra + rb)
+        };
+        let i_roll = if model.rolling == Rolling::ElasticPlastic {
+            let x = 1.4 * ma * ra * ra;
+            let y = 1.4 * mb * rb * rb;
+            x * y / (x + y)
+        } else {
+            0.0
+        };
+        let area = if model.cohesion == Cohesion::Sjkr {
+            2.0 * math::PI * r_star * c.delta
+        } else {
+            0.0
+        };
+        Geom {
+            n: c.normal,
+            delta: c.delta,
+            r_star,
+            m_star: ma * mb / (ma + mb),
+            i_roll,
+            area,
+        }
+    }
+
+    /// Narrow phase of superquadric `p` against wall `w` displaced by `off`: (converged,
+    /// contact). An unconverged cylinder solve gives its fallback contact (deepest iterate).
+    fn sq_wall_solve(
+        &self,
+        p: usize,
+        w: usize,
+        off: V3,
+        params: &SqParams,
+    ) -> (bool, Option<SqWallContact>) {
+        let sh = self.sq_shape_of(p);
+        let pose = Pose::new(self.pos[p], self.sq_orientation(p));
+        match self.walls[w].shape {
+            WallShape::Plane { point, normal } => {
+                (true, sq_plane(&sh, &pose, point + off, normal, params))
+            }
+            WallShape::Cylinder {
+                base,
+                axis,
+                radius,
+                length,
+            } => {
+                let base = base + off;
+                let d = self.pos[p] - base;
+                let rho = (d - axis * d.dot(axis)).norm();
+                let side = if rho < radius {
+                    CylinderSide::Inside
+                } else {
+                    CylinderSide::Outside
+                };
+                let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
+                let c = o.contact.filter(|c| {
+                    let s = (c.point - base).dot(axis);
+                    (0.0..=length).contains(&s)
+                });
+                (o.converged, c)
+            }
+            // The disk's face, on the side of the particle's centre, while the centre
+            // projects inside the disk; the rim is not a contact (a body whose centre has
+            // passed the rim leaves the face and falls).
+            WallShape::Disk {
+                center,
+                normal,
+                radius,
+            } => {
+                let c0 = center + off;
+                let d = self.pos[p] - c0;
+                let s = d.dot(normal);
+                let inside = (d - normal * s).norm2() <= radius * radius;
+                let face = if s >= 0.0 { normal } else { -normal };
+                let c = if inside {
+                    sq_plane(&sh, &pose, c0, face, params)
+                } else {
+                    None
+                };
+                (true, c)
+            }
+            // Refused at creation (check_wall_shape).
+            WallShape::Rect { .. } => (true, None),
+        }
+    }
+
+    /// The contact law's geometry of a superquadric wall contact.
+    fn sq_wall_geom(&self, p: usize, c: &SqWallContact) -> Geom {
+        let model = &self.cfg.contact;
+        let r = self.radius[p];
+        let m = self.mass[p];
+        let r_star = if c.radius.is_finite() && c.radius > 0.0 {
+            c.radius
+        } else {
+            r
+        };
+        let area = if model.cohesion == Cohesion::Sjkr {
+            2.0 * math::PI * r_star * c.overlap
+        } else {
+            0.0
+        };
+        Geom {
+            n: c.normal,
+            delta: c.overlap,
+            r_star,
+            m_star: m,
+            i_roll: 1.4 * m * r * r,
+            area,
+        }
+    }
+
+    /// The superquadric list's contacts in the current state, read only (the warm starts as
+    /// stored, walls at their offset at the current time): `f(geometry, contact-law history,
+    /// material of each side)` per contact, pairs then walls. Returns (pair contacts, wall
+    /// contacts).
+    fn sq_for_each_contact(&self, mut f: impl FnMut(&Geom, &[f64], u32, u32)) -> (u64, u64) {
+        if !self.sqs.on() {
+            return (0, 0);
+        }
+        let stride = self.stride as usize;
+        let hs = stride + WARM_LEN;
+        let hl = self.cfg.contact.history_len();
+        let params = self.sqs.params;
+        let l = &self.sqs.lists;
+        let (mut np, mut nw) = (0u64, 0u64);
+        for k in 0..l.a.len() {
+            let (a, b) = (l.a[k] as usize, l.b[k] as usize);
+            let h = &l.hist[k * hs..(k + 1) * hs];
+            let o = self.sq_pair_solve(a, b, h, &params);
+            if o.status != SqStatus::Contact {
+                continue;
+            }
+            if let Some(c) = o.contact {
+                let hit = Hit {
+                    point: c.point,
+                    normal: c.normal,
+                    delta: c.overlap,
+                    r_star: c.radius_eff,
+                };
+                np += 1;
+                f(
+                    &self.sq_pair_geom(a, b, &hit),
+                    &h[..hl],
+                    self.material[a],
+                    self.material[b],
+                );
+            }
+        }
+        for k in 0..l.wall_p.len() {
+            let (p, w) = (l.wall_p[k] as usize, l.wall_w[k] as usize);
+            let h = &l.wall_hist[k * hs..(k + 1) * hs];
+            let off = self.walls[w].motion.offset(self.time());
+            if let (_, Some(c)) = self.sq_wall_solve(p, w, off, &params) {
+                nw += 1;
+                f(
+                    &self.sq_wall_geom(p, &c),
+                    &h[..hl],
+                    self.material[p],
+                    self.walls[w].material,
+                );
+            }
+        }
+        (np, nw)
+    }
+
+    /// Elastic energy stored in the superquadric contacts (pairs and walls), and their counts.
+    pub(crate) fn sq_contacts(&self) -> (f64, u64, u64) {
+        let model = self.cfg.contact;
+        let mut sum = 0.0;
+        let (np, nw) = self.sq_for_each_contact(|g, h, ma, mb| {
+            let c = self.materials.coeffs(ma, mb);
+            sum += crate::contact::elastic_energy(&model, c, g, h);
+        });
+        (sum, np, nw)
+    }
+
     /// The force pass of the superquadric list (sequential, list order: pairs, then walls):
     /// narrow phase, contact law, forces and torques added to both particles. `dt_hist` as in
     /// the sphere pass. Returns an excessive-overlap error naming the first offending contact.
@@ -552,26 +770,7 @@ impl World {
         for k in 0..lists.a.len() {
             let (a, b) = (lists.a[k] as usize, lists.b[k] as usize);
             let h = &mut lists.hist[k * hs..(k + 1) * hs];
-            let shape = |i: usize| -> Superquadric {
-                let s = self.sqs.shape_of[i];
-                if s == NO_SHAPE {
-                    Superquadric::sphere(self.radius[i]).unwrap_or(self.sqs.shapes[0])
-                } else {
-                    self.sqs.shapes[s as usize]
-                }
-            };
-            let (sa, sb) = (shape(a), shape(b));
-            let pa = Pose::new(self.pos[a], self.sq_orientation(a));
-            let pb = Pose::new(self.pos[b], self.sq_orientation(b));
-            let warm = if h[stride + 4] == 1.0 {
-                Some(Warm {
-                    x0_a: V3::new(h[stride], h[stride + 1], h[stride + 2]),
-                    lambda: h[stride + 3],
-                })
-            } else {
-                None
-            };
-            let o = sq_pair(&sa, &pa, &sb, &pb, warm, &params);
+            let o = self.sq_pair_solve(a, b, h, &params);
             let hit = match o.status {
                 SqStatus::NotConverged => {
                     nc += 1;
@@ -613,32 +812,7 @@ impl World {
                     limit: lim,
                 });
             }
-            let (ma, mb) = (self.mass[a], self.mass[b]);
-            let r_star = if c.r_star.is_finite() && c.r_star > 0.0 {
-                c.r_star
-            } else {
-                ra * rb / (ra + rb)
-            };
-            let i_roll = if model.rolling == Rolling::ElasticPlastic {
-                let x = 1.4 * ma * ra * ra;
-                let y = 1.4 * mb * rb * rb;
-                x * y / (x + y)
-            } else {
-                0.0
-            };
-            let area = if model.cohesion == Cohesion::Sjkr {
-                2.0 * math::PI * r_star * c.delta
-            } else {
-                0.0
-            };
-            let g = Geom {
-                n: c.normal,
-                delta: c.delta,
-                r_star,
-                m_star: ma * mb / (ma + mb),
-                i_roll,
-                area,
-            };
+            let g = self.sq_pair_geom(a, b, &c);
             let (da, db) = (c.point - self.pos[a], c.point - self.pos[b]);
             let va = self.vel[a] + self.omega[a].cross(da);
             let vb = self.vel[b] + self.omega[b].cross(db);
@@ -661,59 +835,12 @@ impl World {
         for k in 0..lists.wall_p.len() {
             let (p, w) = (lists.wall_p[k] as usize, lists.wall_w[k] as usize);
             let h = &mut lists.wall_hist[k * hs..(k + 1) * hs];
-            let sh = self.sqs.shapes[self.sqs.shape_of[p] as usize];
-            let pose = Pose::new(self.pos[p], self.sq_orientation(p));
+            // Not converged (cylinders): counted; the deepest iterate is the contact.
             let off = self.scratch.wall_offset[w];
-            let wc = match self.walls[w].shape {
-                WallShape::Plane { point, normal } => {
-                    sq_plane(&sh, &pose, point + off, normal, &params)
-                }
-                WallShape::Cylinder {
-                    base,
-                    axis,
-                    radius,
-                    length,
-                } => {
-                    let base = base + off;
-                    let d = self.pos[p] - base;
-                    let rho = (d - axis * d.dot(axis)).norm();
-                    let side = if rho < radius {
-                        CylinderSide::Inside
-                    } else {
-                        CylinderSide::Outside
-                    };
-                    let o = sq_cylinder(&sh, &pose, base, axis, radius, side, &params);
-                    // Not converged: counted; the deepest iterate is the contact.
-                    if !o.converged {
-                        wnc += 1;
-                    }
-                    o.contact.filter(|c| {
-                        let s = (c.point - base).dot(axis);
-                        (0.0..=length).contains(&s)
-                    })
-                }
-                // The disk's face, on the side of the particle's centre, while the centre
-                // projects inside the disk; the rim is not a contact (a body whose centre
-                // has passed the rim leaves the face and falls).
-                WallShape::Disk {
-                    center,
-                    normal,
-                    radius,
-                } => {
-                    let c0 = center + off;
-                    let d = self.pos[p] - c0;
-                    let s = d.dot(normal);
-                    let inside = (d - normal * s).norm2() <= radius * radius;
-                    let face = if s >= 0.0 { normal } else { -normal };
-                    if inside {
-                        sq_plane(&sh, &pose, c0, face, &params)
-                    } else {
-                        None
-                    }
-                }
-                // Refused at creation (check_wall_shape).
-                WallShape::Rect { .. } => None,
-            };
+            let (converged, wc) = self.sq_wall_solve(p, w, off, &params);
+            if !converged {
+                wnc += 1;
+            }
             let Some(c) = wc else {
                 for x in h[..stride].iter_mut() {
                     *x = 0.0;
@@ -731,25 +858,7 @@ impl World {
                     limit: lim,
                 });
             }
-            let m = self.mass[p];
-            let r_star = if c.radius.is_finite() && c.radius > 0.0 {
-                c.radius
-            } else {
-                r
-            };
-            let area = if model.cohesion == Cohesion::Sjkr {
-                2.0 * math::PI * r_star * c.overlap
-            } else {
-                0.0
-            };
-            let g = Geom {
-                n: c.normal,
-                delta: c.overlap,
-                r_star,
-                m_star: m,
-                i_roll: 1.4 * m * r * r,
-                area,
-            };
+            let g = self.sq_wall_geom(p, &c);
             let dp = c.point - self.pos[p];
             let vp = self.vel[p] + self.omega[p].cross(dp);
             let vw = self.scratch.wall_velocity[w];
