@@ -284,6 +284,35 @@ fn cmd_check(a: &Args) -> Result<(), tsubu::Error> {
         }
     }
     println!("particles      {}", world.len());
+    if world.clump_count() > 0 {
+        let tmpl = world.clump_template_of();
+        let per = |k: usize| tmpl.iter().filter(|&&t| t as usize == k).count();
+        for (k, c) in scene.clumps.iter().enumerate() {
+            let t = &c.template;
+            println!(
+                "clump          {}: {} bodies, {} members, volume {:e} m³, bounding radius {:e} m",
+                c.name,
+                per(k),
+                t.members.len(),
+                t.volume,
+                t.bounding_radius
+            );
+        }
+        for (k, q) in scene.superquadrics.iter().enumerate() {
+            let h = q.shape.half_axes();
+            let (n1, n2) = q.shape.exponents();
+            println!(
+                "superquadric   {}: {} bodies, half axes {:e} × {:e} × {:e} m, n1 {n1}, n2 {n2}, volume {:e} m³, bounding radius {:e} m",
+                q.name,
+                per(k),
+                h.x,
+                h.y,
+                h.z,
+                q.shape.volume(),
+                q.shape.bounding_radius()
+            );
+        }
+    }
     println!(
         "walls          {}{}",
         scene.walls.len(),

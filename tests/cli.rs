@@ -235,6 +235,17 @@ fn superquadric_snapshots_carry_body_orientation_and_shape() {
     assert!(o.status.success(), "{}", text(&o));
     let v = read_vtk(&out.join("particles_00000010.vtk"));
     assert!(!v.has("SCALARS body") && !v.has("SCALARS orientation"));
+    // `tsubu check` lists the shapes with their body counts.
+    let o = bin().arg("check").arg(&scene).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains(
+            "superquadric   ellipsoid: 25 bodies, half axes 1.2e-3 × 9e-4 × 6e-4 m, n1 2, n2 2"
+        ),
+        "{t}"
+    );
+    assert!(t.contains("superquadric   box: 15 bodies"), "{t}");
 }
 
 #[test]
