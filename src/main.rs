@@ -6,6 +6,25 @@ use tsubu::checkpoint;
 use tsubu::run::{self, RunOptions};
 use tsubu::scene::Scene;
 
+// Standard output that may be a closed pipe (`tsubu check scene.toml | head`): a failed write
+// ends the program quietly with status 0 instead of std's panic.
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+macro_rules! print {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if write!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 const USAGE: &str = "\
 tsubu — a deterministic DEM particle engine
 

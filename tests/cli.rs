@@ -442,6 +442,23 @@ fn check_reports_particles_and_critical_steps() {
     );
 }
 
+/// A closed standard output (`tsubu check scene.toml | head -1`) ends the program quietly.
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    let mut c = bin()
+        .arg("check")
+        .arg(small_box())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(c.stdout.take()); // the reader goes away before the report is written
+    let o = c.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+}
+
 #[test]
 fn usage_errors_exit_2() {
     for args in [
