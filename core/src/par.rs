@@ -13,6 +13,9 @@
 pub const PARTICLE_CHUNK: usize = 512;
 /// Contacts per chunk in per-contact passes.
 pub const CONTACT_CHUNK: usize = 1024;
+/// Superquadric list entries per chunk (a narrow-phase solve costs about as much as a few
+/// hundred sphere pairs, so smaller chunks already amortise the fork-join).
+pub const SQ_CHUNK: usize = 64;
 
 /// Whether the current context has a single worker (or no `rayon`): the chunked loops then run
 /// as plain loops over the same chunks, without the fork-join machinery. The result is the same

@@ -16,16 +16,16 @@
 //! * **History per entry** (`hstride = stride + 5` values): the contact law's history
 //!   (`stride` values, tangential spring and EPSD rolling), then the warm start
 //!   `x0_a.x, x0_a.y, x0_a.z, λ` and a flag (1 = valid).
-//! * **Forces.** After the sphere gather, one sequential pass in list order (pairs, then walls)
-//!   runs the narrow phase and the foundation's contact law (`R*` from the curvature radii) and
-//!   adds the force at the contact point to both particles (torque `(p − x) × F` about each
-//!   centre, plus rolling), then the second half kick runs as a separate pass (as with mesh
+//! * **Forces.** After the sphere gather, the narrow phase and the foundation's contact law
+//!   (`R*` from the curvature radii) run per entry over fixed chunks (pairs, then walls; in
+//!   parallel with rayon), then one sequential pass in list order adds each force at the
+//!   contact point to both particles (torque `(p − x) × F` about each centre, plus rolling), then the second half kick runs as a separate pass (as with mesh
 //!   walls); the body reduction of the clumps follows.
-//! * **Walls.** Plane and cylinder through [`sq_plane`] / [`sq_cylinder`]; other wall kinds and
-//!   mesh walls are refused at creation ([`Error::Unsupported`]).
+//! * **Walls.** Plane, disk (its face) and cylinder through [`sq_plane`] / [`sq_cylinder`]; rect
+//!   and mesh walls are refused at creation ([`Error::Unsupported`]).
 //! * `SqStatus::NotConverged` (pairs) and unconverged cylinder solves are counted
-//!   ([`World::sq_not_converged`]); such a contact contributes no force that step and keeps its
-//!   tangential spring.
+//!   ([`World::sq_not_converged`]); such a pair contributes no force that step and keeps its
+//!   tangential spring; such a cylinder contact uses the solve's deepest iterate.
 
 use alloc::vec::Vec;
 
@@ -33,6 +33,7 @@ use crate::contact::{contact_force, Cohesion, Geom, Rolling};
 use crate::error::{CapacityKind, Error, Result};
 use crate::hash::Fnv1a;
 use crate::math;
+use crate::par;
 use crate::rigid::Quat;
 use crate::shape::clump::{ClumpTemplate, MassMethod, Sphere};
 use crate::shape::superquadric::{
@@ -136,6 +137,27 @@ pub(crate) struct Sqs {
     pub(crate) wall_not_converged: u64,
     #[cfg_attr(feature = "serde", serde(skip))]
     pub(crate) back: SqLists,
+    /// Per pair / wall entry: the result of the parallel narrow phase and contact law, applied
+    /// to the particles in list order afterwards (scratch, capacity fixed at creation).
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub(crate) pair_out: Vec<SqOut>,
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub(crate) wall_out: Vec<SqOut>,
+}
+
+/// What one superquadric list entry contributes this step (see [`World::sq_forces`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct SqOut {
+    /// A force to apply (contact found).
+    pub(crate) hit: bool,
+    /// The overlap exceeded the allowed fraction of the (smaller) bounding radius.
+    pub(crate) over: bool,
+    pub(crate) delta: f64,
+    /// Force on A (pairs) or on the particle (walls).
+    pub(crate) force: V3,
+    /// Torque on A (or the particle), and on B (pairs).
+    pub(crate) ta: V3,
+    pub(crate) tb: V3,
 }
 
 impl Sqs {
@@ -150,6 +172,10 @@ impl Sqs {
             .reserve_exact(n.saturating_sub(self.shape_of.len()));
         self.lists.reserve(n, pairs, walls, hs);
         self.back.reserve(n, pairs, walls, hs);
+        self.pair_out
+            .reserve_exact(pairs.saturating_sub(self.pair_out.len()));
+        self.wall_out
+            .reserve_exact(walls.saturating_sub(self.wall_out.len()));
         if self.lists.start.is_empty() {
             self.lists.start.push(0);
             self.lists.wall_start.push(0);
@@ -753,133 +779,228 @@ impl World {
         (sum, np, nw)
     }
 
-    /// The force pass of the superquadric list (sequential, list order: pairs, then walls):
-    /// narrow phase, contact law, forces and torques added to both particles. `dt_hist` as in
-    /// the sphere pass. Returns an excessive-overlap error naming the first offending contact.
-    pub(crate) fn sq_forces(&mut self, dt_hist: f64) -> Result<()> {
+    /// One pair entry: narrow phase with the warm start in `h`, warm start and contact-law
+    /// history updated in `h`, the force and torques returned (applied later in list order).
+    /// Returns (output, not converged).
+    fn sq_pair_entry(&self, a: usize, b: usize, h: &mut [f64], dt_hist: f64) -> (SqOut, bool) {
         let stride = self.stride as usize;
-        let hs = stride + WARM_LEN;
         let hl = self.cfg.contact.history_len();
-        let model = self.cfg.contact;
-        let lim = self.cfg.timestep.max_overlap_fraction;
         let params = self.sqs.params;
+        let o = self.sq_pair_solve(a, b, h, &params);
+        let hit = match o.status {
+            SqStatus::NotConverged => {
+                h[stride + 4] = 0.0;
+                return (SqOut::default(), true);
+            }
+            SqStatus::SeparatedPrecheck => {
+                h[stride + 4] = 0.0;
+                None
+            }
+            SqStatus::Separated | SqStatus::SeparatedWarm => {
+                set_warm(h, stride, o.warm);
+                None
+            }
+            SqStatus::Contact => {
+                set_warm(h, stride, o.warm);
+                o.contact.map(|c| Hit {
+                    point: c.point,
+                    normal: c.normal,
+                    delta: c.overlap,
+                    r_star: c.radius_eff,
+                })
+            }
+        };
+        let Some(c) = hit else {
+            for x in h[..stride].iter_mut() {
+                *x = 0.0;
+            }
+            return (SqOut::default(), false);
+        };
+        let lim = self.cfg.timestep.max_overlap_fraction;
+        let (ra, rb) = (self.radius[a], self.radius[b]);
+        let g = self.sq_pair_geom(a, b, &c);
+        let (da, db) = (c.point - self.pos[a], c.point - self.pos[b]);
+        let va = self.vel[a] + self.omega[a].cross(da);
+        let vb = self.vel[b] + self.omega[b].cross(db);
+        let co = self.materials.coeffs(self.material[a], self.material[b]);
+        let out = contact_force(
+            &self.cfg.contact,
+            co,
+            &g,
+            vb - va,
+            self.omega[a] - self.omega[b],
+            &mut h[..hl],
+            dt_hist,
+        );
+        (
+            SqOut {
+                hit: true,
+                over: c.delta > lim * math::min(ra, rb),
+                delta: c.delta,
+                force: out.force,
+                ta: da.cross(out.force) + out.roll,
+                tb: db.cross(-out.force) - out.roll,
+            },
+            false,
+        )
+    }
+
+    /// One wall entry, as [`World::sq_pair_entry`]. Returns (output, not converged).
+    fn sq_wall_entry(&self, p: usize, w: usize, h: &mut [f64], dt_hist: f64) -> (SqOut, bool) {
+        let stride = self.stride as usize;
+        let hl = self.cfg.contact.history_len();
+        let params = self.sqs.params;
+        // Not converged (cylinders): counted; the deepest iterate is the contact.
+        let off = self.scratch.wall_offset[w];
+        let (converged, wc) = self.sq_wall_solve(p, w, off, &params);
+        let Some(c) = wc else {
+            for x in h[..stride].iter_mut() {
+                *x = 0.0;
+            }
+            return (SqOut::default(), !converged);
+        };
+        let lim = self.cfg.timestep.max_overlap_fraction;
+        let g = self.sq_wall_geom(p, &c);
+        let dp = c.point - self.pos[p];
+        let vp = self.vel[p] + self.omega[p].cross(dp);
+        let vw = self.scratch.wall_velocity[w];
+        let co = self
+            .materials
+            .coeffs(self.material[p], self.walls[w].material);
+        let out = contact_force(
+            &self.cfg.contact,
+            co,
+            &g,
+            vw - vp,
+            self.omega[p],
+            &mut h[..hl],
+            dt_hist,
+        );
+        (
+            SqOut {
+                hit: true,
+                over: c.overlap > lim * self.radius[p],
+                delta: c.overlap,
+                force: out.force,
+                ta: dp.cross(out.force) + out.roll,
+                tb: V3::ZERO,
+            },
+            !converged,
+        )
+    }
+
+    /// The force pass of the superquadric list: the narrow phase and the contact law of every
+    /// entry (pairs, then walls) run over fixed chunks of [`par::SQ_CHUNK`] entries —
+    /// in parallel with `rayon`; each entry writes only its own history and output — then the
+    /// forces and torques are added to the particles sequentially in list order, so the sums
+    /// do not depend on the thread count. `dt_hist` as in the sphere pass. Returns an
+    /// excessive-overlap error naming the first offending contact in list order.
+    pub(crate) fn sq_forces(&mut self, dt_hist: f64) -> Result<()> {
+        let hs = self.stride as usize + WARM_LEN;
+        let chunk = par::SQ_CHUNK;
         let mut lists = core::mem::take(&mut self.sqs.lists);
+        let mut pair_out = core::mem::take(&mut self.sqs.pair_out);
+        let mut wall_out = core::mem::take(&mut self.sqs.wall_out);
+        pair_out.clear();
+        pair_out.resize(lists.a.len(), SqOut::default());
+        wall_out.clear();
+        wall_out.resize(lists.wall_p.len(), SqOut::default());
+        let this = &*self;
+        let (la, lb) = (&lists.a, &lists.b);
+        let nc = par::chunks2_reduce(
+            &mut lists.hist,
+            chunk * hs,
+            &mut pair_out,
+            chunk,
+            0u64,
+            |c, h, out| {
+                let mut n = 0u64;
+                for (j, o) in out.iter_mut().enumerate() {
+                    let k = c * chunk + j;
+                    let (r, failed) = this.sq_pair_entry(
+                        la[k] as usize,
+                        lb[k] as usize,
+                        &mut h[j * hs..(j + 1) * hs],
+                        dt_hist,
+                    );
+                    *o = r;
+                    n += failed as u64;
+                }
+                n
+            },
+            |x, y| x + y,
+        );
+        let (lp, lw) = (&lists.wall_p, &lists.wall_w);
+        let wnc = par::chunks2_reduce(
+            &mut lists.wall_hist,
+            chunk * hs,
+            &mut wall_out,
+            chunk,
+            0u64,
+            |c, h, out| {
+                let mut n = 0u64;
+                for (j, o) in out.iter_mut().enumerate() {
+                    let k = c * chunk + j;
+                    let (r, failed) = this.sq_wall_entry(
+                        lp[k] as usize,
+                        lw[k] as usize,
+                        &mut h[j * hs..(j + 1) * hs],
+                        dt_hist,
+                    );
+                    *o = r;
+                    n += failed as u64;
+                }
+                n
+            },
+            |x, y| x + y,
+        );
+        // Apply in list order.
+        let lim = self.cfg.timestep.max_overlap_fraction;
         let mut bad: Option<Error> = None;
-        let mut nc = 0u64;
-        let mut wnc = 0u64;
-        for k in 0..lists.a.len() {
-            let (a, b) = (lists.a[k] as usize, lists.b[k] as usize);
-            let h = &mut lists.hist[k * hs..(k + 1) * hs];
-            let o = self.sq_pair_solve(a, b, h, &params);
-            let hit = match o.status {
-                SqStatus::NotConverged => {
-                    nc += 1;
-                    h[stride + 4] = 0.0;
-                    continue;
-                }
-                SqStatus::SeparatedPrecheck => {
-                    h[stride + 4] = 0.0;
-                    None
-                }
-                SqStatus::Separated | SqStatus::SeparatedWarm => {
-                    set_warm(h, stride, o.warm);
-                    None
-                }
-                SqStatus::Contact => {
-                    set_warm(h, stride, o.warm);
-                    o.contact.map(|c| Hit {
-                        point: c.point,
-                        normal: c.normal,
-                        delta: c.overlap,
-                        r_star: c.radius_eff,
-                    })
-                }
-            };
-            let Some(c) = hit else {
-                for x in h[..stride].iter_mut() {
-                    *x = 0.0;
-                }
+        for (k, o) in pair_out.iter().enumerate() {
+            if !o.hit {
                 continue;
-            };
-            let (ra, rb) = (self.radius[a], self.radius[b]);
-            if c.delta > lim * math::min(ra, rb) && bad.is_none() {
+            }
+            let (a, b) = (lists.a[k] as usize, lists.b[k] as usize);
+            if o.over && bad.is_none() {
                 bad = Some(Error::ExcessiveOverlap {
                     id: self.id[a],
                     other: Some(self.id[b]),
                     wall: None,
-                    overlap: c.delta,
-                    radius: math::min(ra, rb),
+                    overlap: o.delta,
+                    radius: math::min(self.radius[a], self.radius[b]),
                     limit: lim,
                 });
             }
-            let g = self.sq_pair_geom(a, b, &c);
-            let (da, db) = (c.point - self.pos[a], c.point - self.pos[b]);
-            let va = self.vel[a] + self.omega[a].cross(da);
-            let vb = self.vel[b] + self.omega[b].cross(db);
-            let co = self.materials.coeffs(self.material[a], self.material[b]);
-            let out = contact_force(
-                &model,
-                co,
-                &g,
-                vb - va,
-                self.omega[a] - self.omega[b],
-                &mut h[..hl],
-                dt_hist,
-            );
-            self.force[a] += out.force;
-            self.torque[a] += da.cross(out.force) + out.roll;
-            self.force[b] -= out.force;
-            self.torque[b] += db.cross(-out.force) - out.roll;
+            self.force[a] += o.force;
+            self.torque[a] += o.ta;
+            self.force[b] -= o.force;
+            self.torque[b] += o.tb;
         }
         let mut wall_force = core::mem::take(&mut self.scratch.wall_force);
-        for k in 0..lists.wall_p.len() {
-            let (p, w) = (lists.wall_p[k] as usize, lists.wall_w[k] as usize);
-            let h = &mut lists.wall_hist[k * hs..(k + 1) * hs];
-            // Not converged (cylinders): counted; the deepest iterate is the contact.
-            let off = self.scratch.wall_offset[w];
-            let (converged, wc) = self.sq_wall_solve(p, w, off, &params);
-            if !converged {
-                wnc += 1;
-            }
-            let Some(c) = wc else {
-                for x in h[..stride].iter_mut() {
-                    *x = 0.0;
-                }
+        for (k, o) in wall_out.iter().enumerate() {
+            if !o.hit {
                 continue;
-            };
-            let r = self.radius[p];
-            if c.overlap > lim * r && bad.is_none() {
+            }
+            let (p, w) = (lists.wall_p[k] as usize, lists.wall_w[k] as usize);
+            if o.over && bad.is_none() {
                 bad = Some(Error::ExcessiveOverlap {
                     id: self.id[p],
                     other: None,
                     wall: Some(w as u32),
-                    overlap: c.overlap,
-                    radius: r,
+                    overlap: o.delta,
+                    radius: self.radius[p],
                     limit: lim,
                 });
             }
-            let g = self.sq_wall_geom(p, &c);
-            let dp = c.point - self.pos[p];
-            let vp = self.vel[p] + self.omega[p].cross(dp);
-            let vw = self.scratch.wall_velocity[w];
-            let co = self
-                .materials
-                .coeffs(self.material[p], self.walls[w].material);
-            let out = contact_force(
-                &model,
-                co,
-                &g,
-                vw - vp,
-                self.omega[p],
-                &mut h[..hl],
-                dt_hist,
-            );
-            self.force[p] += out.force;
-            self.torque[p] += dp.cross(out.force) + out.roll;
-            wall_force[w] -= out.force;
+            self.force[p] += o.force;
+            self.torque[p] += o.ta;
+            wall_force[w] -= o.force;
         }
         self.scratch.wall_force = wall_force;
         self.sqs.lists = lists;
+        self.sqs.pair_out = pair_out;
+        self.sqs.wall_out = wall_out;
         self.sqs.not_converged += nc;
         self.sqs.wall_not_converged += wnc;
         match bad {
