@@ -902,3 +902,57 @@ fn energy_and_contact_counts_include_superquadric_contacts() {
     assert_eq!((w.contact_count(), w.wall_contact_count()), (0, 1));
     assert!(w.energy().elastic > 0.0);
 }
+
+/// A finite cylinder's side acts only while the body's centre is within its length: a long
+/// ellipsoid below the lower end, tilted so that its tip reaches over the rim into the shell's
+/// height range from outside, gets no force (before, it met the shell with an overlap of half
+/// its length — what failed the repose sweep when bodies flowed out under the lifted cylinder).
+#[test]
+fn cylinder_side_ignores_bodies_whose_centre_is_beyond_an_end() {
+    let m = Material::new(1e7, 0.3, 2500.0);
+    let (a, c) = (2e-3, 4e-3);
+    let s = Superquadric::new(a, a, c, 2.0, 2.0).unwrap();
+    let mut w = world(1e-6, c, 0.05, 2, hertz_elastic(), pair(0.5, 0.5), m);
+    let rigid = w.add_material(Material::rigid()).unwrap();
+    let r = 0.02;
+    w.add_wall(Wall {
+        shape: WallShape::Cylinder {
+            base: V3::ZERO,
+            axis: V3::Z,
+            radius: r,
+            length: 0.03,
+        },
+        material: rigid,
+        motion: WallMotion::default(),
+    })
+    .unwrap();
+    w.enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap();
+    // Long axis tilted 45° towards the axis (−x) and up: the tip is at x ≈ r − 0.5 c,
+    // z ≈ +0.5 c, inside the shell's radius and above its lower end.
+    let q = Quat::from_axis_angle(V3::Y, -core::f64::consts::FRAC_PI_4);
+    w.add_superquadric(SqSpec::at(0, V3::new(r + 0.2 * c, 0.0, -0.2 * c), q, 0))
+        .unwrap();
+    let tip = w.clump_positions()[0] + q.rotate(V3::new(0.0, 0.0, c));
+    assert!(tip.x < r && tip.z > 0.0, "tip {tip:?}");
+    w.step().unwrap();
+    assert_eq!(w.wall_contact_count(), 0);
+    assert_eq!(w.forces()[0], V3::ZERO);
+    // The same body with its centre above the lower end, inside the shell and touching it:
+    // an ordinary contact.
+    let mut w2 = world(1e-6, c, 0.05, 2, hertz_elastic(), pair(0.5, 0.5), m);
+    w2.add_material(Material::rigid()).unwrap();
+    w2.add_wall(w.walls()[0]).unwrap();
+    w2.enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap();
+    w2.add_superquadric(SqSpec::at(
+        0,
+        V3::new(r - a + 1e-5, 0.0, 0.01),
+        Quat::IDENTITY,
+        0,
+    ))
+    .unwrap();
+    w2.step().unwrap();
+    assert_eq!(w2.wall_contact_count(), 1);
+    assert!(w2.forces()[0].x < 0.0);
+}

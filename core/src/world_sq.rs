@@ -651,6 +651,13 @@ impl World {
             } => {
                 let base = base + off;
                 let d = self.pos[p] - base;
+                // Only while the centre is within the cylinder's length: the rims are not
+                // contacts (a body whose centre is beyond an end gets no force from the side;
+                // without this a body straddling the rim — e.g. flowing out under a lifted
+                // cylinder — would switch sides and meet the shell with a deep overlap).
+                if !(0.0..=length).contains(&d.dot(axis)) {
+                    return (true, None);
+                }
                 let rho = (d - axis * d.dot(axis)).norm();
                 let side = if rho < radius {
                     CylinderSide::Inside
