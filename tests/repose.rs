@@ -83,10 +83,11 @@ fn repose_angle_grows_with_beta_and_spheres_flow_out() {
 }
 
 /// The superquadric shape sweep (seed §4.4, Fig. 13), reduced: 150 particles of the volume of a
-/// sphere of diameter D on the 5 D disk. Measured at commit time (loaded machine, 66 s for the
-/// three): superquadric spheres flow out (15 left, height 0.50 D, 0°), cylinders (n1 = 8,
-/// n2 = 2) 119 left, 1.97 D, 16.4°; cubes (n = 8) 131 left, 2.06 D, 8.4°. The margins are about
-/// half the measured differences.
+/// sphere of diameter D on the 5 D disk. Measured at commit time (loaded machine, 66–117 s for
+/// the three): superquadric spheres flow out (15 left, height 0.50 D, 0°), cylinders (n1 = 8,
+/// n2 = 2) 121 left, 1.96 D, 15.2°; cubes (n = 8) 130 left, 2.06 D, 4.0° (the cube's fitted
+/// angle moved from 8.4° with a change of the cylinder-rim rule: not asserted). The margins
+/// are about half the measured differences.
 #[test]
 fn repose_heap_depends_on_the_superquadric_shape() {
     let d = 0.01;
