@@ -11,7 +11,7 @@ Writes into the first OUT_DIR:
   bed_layers_time.png  the same fraction per layer vs time (one map per run);
   bed_snapshots.png    with --snapshots K: K particle snapshots per run (x-z side view, small
                        and large spheres in two colours, as the seed's Fig. 2), evenly spaced
-                       over the run.
+                       over the run from the first to the last file (K = 1: the last).
 Prints, per run, the averages used in bed_layers.png (layer fractions, Lacey index, bed
 height)."""
 import csv
@@ -50,14 +50,20 @@ def averages(rows, t_from):
 
 
 def read_vtk(path):
-    """Positions (x, z) and radii of a tsubu particle VTK file (legacy, binary, big-endian)."""
+    """Positions (x, z) and radii of a tsubu particle VTK file (legacy; binary big-endian or
+    ASCII)."""
     with open(path, "rb") as f:
         b = f.read()
+    binary = b.split(b"\n", 3)[2].strip() == b"BINARY"
     m = re.search(rb"\nPOINTS (\d+) double\n", b)
     n = int(m.group(1))
-    xyz = struct.unpack(f">{3 * n}d", b[m.end():m.end() + 24 * n])
-    m = re.search(rb"\nSCALARS radius double 1\nLOOKUP_TABLE default\n", b)
-    r = struct.unpack(f">{n}d", b[m.end():m.end() + 8 * n])
+    m2 = re.search(rb"\nSCALARS radius double 1\nLOOKUP_TABLE default\n", b)
+    if binary:
+        xyz = struct.unpack(f">{3 * n}d", b[m.end():m.end() + 24 * n])
+        r = struct.unpack(f">{n}d", b[m2.end():m2.end() + 8 * n])
+    else:
+        xyz = [float(v) for v in b[m.end():].split(None, 3 * n)[:3 * n]]
+        r = [float(v) for v in b[m2.end():].split(None, n)[:n]]
     return xyz[0::3], xyz[2::3], r
 
 
@@ -67,9 +73,14 @@ def snapshots(runs, k, out):
         files = sorted(f for f in os.listdir(d) if re.match(r"particles_\d+\.vtk$", f))
         if not files:
             continue
-        pick = [files[round(i * (len(files) - 1) / max(k - 1, 1))] for i in range(k)]
+        if k == 1:
+            pick = [files[-1]]
+        else:
+            pick = [files[round(i * (len(files) - 1) / (k - 1))] for i in range(k)]
         data = [read_vtk(os.path.join(d, f)) for f in pick]
+        xmin = min(min(x) for x, _, _ in data)
         xmax = max(max(x) for x, _, _ in data)
+        zmin = min(min(z) for _, z, _ in data)
         zmax = max(max(z) for _, z, _ in data)
         for ax, f, (x, z, r) in zip(axes[row], pick, data):
             rmax = max(r)
@@ -79,8 +90,8 @@ def snapshots(runs, k, out):
             ax.scatter([1e3 * x[i] for i in large], [1e3 * z[i] for i in large], s=1.2, c="tab:blue", lw=0)
             step = int(re.search(r"(\d+)", f).group(1))
             ax.set_title(f"step {step}", fontsize=7)
-            ax.set_xlim(0.0, 1e3 * (xmax + rmax))
-            ax.set_ylim(0.0, 1e3 * (zmax + rmax))
+            ax.set_xlim(1e3 * (xmin - rmax), 1e3 * (xmax + rmax))
+            ax.set_ylim(1e3 * (zmin - rmax), 1e3 * (zmax + rmax))
             ax.set_aspect("equal")
             ax.set_xticks([])
             ax.tick_params(labelsize=6)

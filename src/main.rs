@@ -6,21 +6,29 @@ use tsubu::checkpoint;
 use tsubu::run::{self, RunOptions};
 use tsubu::scene::Scene;
 
-// Standard output that may be a closed pipe (`tsubu check scene.toml | head`): a failed write
-// ends the program quietly with status 0 instead of std's panic.
+// Standard output that may be a closed pipe (`tsubu check scene.toml | head`): a broken pipe
+// ends the program quietly with status 0 instead of std's panic; any other write error (a full
+// disk) is reported and ends it with status 1.
+fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    eprintln!("tsubu: error: writing to standard output: {e}");
+    std::process::exit(1);
+}
 macro_rules! println {
     ($($t:tt)*) => {{
         use std::io::Write as _;
-        if writeln!(std::io::stdout(), $($t)*).is_err() {
-            std::process::exit(0);
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            stdout_failed(e);
         }
     }};
 }
 macro_rules! print {
     ($($t:tt)*) => {{
         use std::io::Write as _;
-        if write!(std::io::stdout(), $($t)*).is_err() {
-            std::process::exit(0);
+        if let Err(e) = write!(std::io::stdout(), $($t)*) {
+            stdout_failed(e);
         }
     }};
 }
@@ -50,7 +58,7 @@ COMMANDS:
              R D (default 8) on a disk with N particles (default 1500), lift it, measure the
              heap; with --shapes also superquadrics of the volume of a sphere of diameter D
              (seed §4.4: sq-sphere, ellipsoid, cylinder, cube, box; `all`); `--betas none`
-             runs no clumps. Writes repose.csv, repose.md and surface_<case>.csv to DIR
+             runs no clumps (nor their sphere reference). Writes repose.csv, repose.md and surface_<case>.csv to DIR
              (default out/repose). Plots: python3 scripts/plot_repose.py DIR.
 
 OPTIONS:
@@ -264,7 +272,7 @@ fn cmd_run(a: &Args) -> Result<(), tsubu::Error> {
         if s.sq_not_converged > 0 || s.sq_wall_not_converged > 0 || s.rotation_not_converged > 0 {
             println!(
                 "not converged: {} superquadric pair solves, {} superquadric cylinder-wall \
-                 solves (no force those steps), {} rigid-body rotation steps",
+                 solves (their deepest iterate gave the force), {} rigid-body rotation steps",
                 s.sq_not_converged, s.sq_wall_not_converged, s.rotation_not_converged
             );
         }
@@ -519,6 +527,9 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
     }
     shapes.extend(betas.iter().map(|&beta| Shape::Clump { beta }));
     shapes.extend(sq_kinds.iter().map(|&k| Shape::Superquadric(k)));
+    if shapes.is_empty() {
+        return Err("repose: nothing to run (`--betas none` without `--shapes`)".into());
+    }
     let d = 0.01;
     let r = in_pool(threads, || {
         let mut rows = Vec::new();
@@ -570,7 +581,8 @@ fn main() -> ExitCode {
             Err(m)
                 if m.contains("needs a value")
                     || m.contains("is not")
-                    || m.contains("unknown option") =>
+                    || m.contains("unknown option")
+                    || m.contains("nothing to run") =>
             {
                 eprintln!("tsubu: {m}\n\n{USAGE}");
                 ExitCode::from(2)

@@ -219,7 +219,8 @@ pub struct Outcome {
     pub wall_s: f64,
     /// Kinetic energy per particle at the end, in units of m g D.
     pub final_ke: f64,
-    /// Superquadric pair and wall solves that did not converge (no force that step).
+    /// Superquadric pair solves that did not converge (no force that step) and cylinder-wall
+    /// solves that did not converge (the deepest iterate gave the force).
     pub not_converged: (u64, u64),
 }
 

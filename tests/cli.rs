@@ -457,6 +457,18 @@ fn closed_stdout_is_not_a_panic() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
+    // Any other write error is one (Linux: /dev/full refuses every write).
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        let o = bin()
+            .arg("check")
+            .arg(small_box())
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains("writing to standard output"), "{err}");
+    }
 }
 
 #[test]
@@ -569,4 +581,17 @@ fn repose_writes_its_table_and_surface_points() {
     assert!(out.join("surface_b0.30.csv").is_file());
     let bad = bin().args(["repose", "--betas", "0.2,x"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    let bad = bin().args(["repose", "--betas", "none"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    assert!(text(&bad).contains("nothing to run"), "{}", text(&bad));
+    let bad = bin()
+        .args(["repose", "--shapes", "sphere"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    assert!(
+        text(&bad).contains("sq-sphere, ellipsoid"),
+        "{}",
+        text(&bad)
+    );
 }
