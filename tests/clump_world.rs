@@ -568,3 +568,104 @@ fn step_cost_of_clumps_and_spheres() {
     .unwrap();
     time(&mut s, "spheres (900, r = D/2)");
 }
+
+/// With `on_exit = Remove` a clump whose member leaves the domain leaves whole: all six
+/// members are removed and logged, the body is dropped, the other body (resting on a disk)
+/// carries on as if alone; a free sphere leaving is removed as before. The same for a
+/// superquadric. Same bits for 1 and 2 threads.
+#[test]
+fn bodies_leave_the_domain_whole_with_on_exit_remove() {
+    let t = ClumpTemplate::six_sphere(D, 0.3, 256).unwrap();
+    let build = |with_leavers: bool| {
+        let mut c = cfg(2e-6, 0.01, 20, V3::new(0.0, 0.0, -9.81));
+        c.on_exit = ExitPolicy::Remove;
+        let mut w = World::new(c).unwrap();
+        let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+        let steel = w.add_material(Material::rigid()).unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Disk {
+                center: V3::new(-0.005, 0.0, -0.005),
+                normal: V3::Z,
+                radius: 3e-3,
+            },
+            material: steel,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+        w.enable_clumps(core::slice::from_ref(&t), 3).unwrap();
+        w.add_clump(ClumpSpec::at(
+            0,
+            V3::new(-0.005, 0.0, -0.003),
+            Quat::IDENTITY,
+            m,
+        ))
+        .unwrap();
+        if with_leavers {
+            w.add_clump(ClumpSpec::at(
+                0,
+                V3::new(0.005, 0.0, 0.0),
+                Quat::IDENTITY,
+                m,
+            ))
+            .unwrap();
+            w.add_particle(ParticleSpec::at(V3::new(0.005, 0.005, 0.0), 0.5 * D, m))
+                .unwrap();
+        }
+        w
+    };
+    let run = || {
+        let mut w = build(true);
+        w.run(30_000).unwrap();
+        w
+    };
+    let w = run();
+    assert_eq!(w.removed_total(), 7);
+    assert_eq!((w.len(), w.clump_count()), (6, 1));
+    let mut ids: Vec<u32> = w.removed_log().iter().map(|r| r.id).collect();
+    ids.sort();
+    assert_eq!(
+        ids,
+        vec![6, 7, 8, 9, 10, 11, 12],
+        "members 6..=11 and the sphere 12"
+    );
+    assert!(w.particle_bodies().iter().all(|&b| b == 0));
+    let mut alone = build(false);
+    alone.run(30_000).unwrap();
+    let (xa, xb) = (w.clump_positions()[0], alone.clump_positions()[0]);
+    println!("resting body: {xa:?} vs alone {xb:?}");
+    assert!((xa - xb).norm() < 1e-12, "{xa:?} vs {xb:?}");
+    assert!(xa.z > -0.005 && xa.z < -0.003, "on the disk: {}", xa.z);
+    // The compacted body state is a valid checkpoint that continues bit for bit.
+    let mut r = tsubu::checkpoint::from_str(&tsubu::checkpoint::to_string(&w).unwrap()).unwrap();
+    let mut w2 = run();
+    r.run(500).unwrap();
+    w2.run(500).unwrap();
+    assert_eq!(r.state_hash(), w2.state_hash());
+    #[cfg(feature = "rayon")]
+    for n in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap();
+        assert_eq!(
+            pool.install(run).state_hash(),
+            w.state_hash(),
+            "{n} threads"
+        );
+    }
+    // A superquadric leaves the same way.
+    let mut c = cfg(2e-6, 0.01, 4, V3::new(0.0, 0.0, -9.81));
+    c.on_exit = ExitPolicy::Remove;
+    c.max_radius = 1.1e-3;
+    let mut w = World::new(c).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let s = shape::superquadric::Superquadric::new(1e-3, 0.8e-3, 0.6e-3, 4.0, 2.0).unwrap();
+    w.enable_superquadrics(&[s], 2, shape::superquadric::SqParams::default())
+        .unwrap();
+    for x in [-0.005, 0.005] {
+        w.add_superquadric(SqSpec::at(0, V3::new(x, 0.0, 0.0), Quat::IDENTITY, m))
+            .unwrap();
+    }
+    w.run(30_000).unwrap();
+    assert_eq!((w.removed_total(), w.len(), w.clump_count()), (2, 0, 0));
+}

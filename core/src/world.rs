@@ -1054,6 +1054,29 @@ impl World {
         r
     }
 
+    /// Queue particle `i` for removal at the next rebuild; a body member queues its whole body
+    /// (each particle once).
+    fn queue_removal(&mut self, i: usize) {
+        let pending = &mut self.scratch.pending_removal;
+        let body = self
+            .clumps
+            .body
+            .get(i)
+            .copied()
+            .unwrap_or(crate::world_clump::NO_BODY);
+        if body == crate::world_clump::NO_BODY {
+            pending.push(i as u32);
+            return;
+        }
+        let c = &self.clumps;
+        let b = body as usize;
+        let members = &c.member_idx[c.member_start[b] as usize..c.member_start[b + 1] as usize];
+        if pending.contains(&members[0]) {
+            return;
+        }
+        pending.extend_from_slice(members);
+    }
+
     fn update_wall_kinematics(&mut self, t: f64) {
         let s = &mut self.scratch;
         s.wall_offset.clear();
@@ -1162,13 +1185,14 @@ impl World {
             });
         }
         if n_out > 0 {
-            // Sequential pass (rare): report the first in storage order, or queue removals.
+            // Sequential pass (rare): report the first in storage order, or queue removals
+            // (a rigid body leaves whole: all its members, once).
             for i in 0..self.len() {
                 let x = self.pos[i];
                 if !self.inside(x) {
                     match self.cfg.on_exit {
                         ExitPolicy::Error => return Err(self.out_of_domain(self.id[i], x)),
-                        ExitPolicy::Remove => self.scratch.pending_removal.push(i as u32),
+                        ExitPolicy::Remove => self.queue_removal(i),
                     }
                 }
             }
@@ -1433,6 +1457,7 @@ impl World {
             cap_walls,
         )?;
         // Success: log removals, apply the permutation, swap lists.
+        let removed_any = !s.pending_removal.is_empty();
         for &i in &s.pending_removal {
             let i = i as usize;
             self.removed_total += 1;
@@ -1465,6 +1490,9 @@ impl World {
         permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
         if self.clumps.on() {
             permute(&mut self.clumps.body, perm, &mut s.tmp_u32);
+            if removed_any {
+                self.clumps.drop_bodies_without_members(&mut s.tmp_u32);
+            }
             self.clumps.reindex(&self.id);
         }
         if self.sqs.on() {

@@ -30,7 +30,7 @@ use crate::hash::Fnv1a;
 use crate::rigid::{self, Quat, RotParams};
 use crate::shape::clump::ClumpTemplate;
 use crate::vec3::V3;
-use crate::world::{ExitPolicy, ParticleSpec, World};
+use crate::world::{ParticleSpec, World};
 
 /// Body index of a particle that is not a clump member.
 pub const NO_BODY: u32 = u32::MAX;
@@ -135,6 +135,63 @@ impl Clumps {
         res(&mut self.torque, bodies);
         if self.member_start.is_empty() {
             self.member_start.push(0);
+        }
+    }
+
+    /// After an outlet removal (whole bodies, see `World::queue_removal`): drop the bodies that
+    /// have no member left, keeping the order of the others, renumber the members' tags and
+    /// the member rows. `tmp` (capacity ≥ the bodies) holds the old → new body map.
+    pub(crate) fn drop_bodies_without_members(&mut self, tmp: &mut Vec<u32>) {
+        let nb = self.template.len();
+        tmp.clear();
+        tmp.resize(nb, NO_BODY);
+        for &b in &self.body {
+            if b != NO_BODY {
+                tmp[b as usize] = 0;
+            }
+        }
+        let mut next = 0u32;
+        for m in tmp.iter_mut() {
+            if *m == 0 {
+                *m = next;
+                next += 1;
+            }
+        }
+        if next as usize == nb {
+            return;
+        }
+        fn keep<T: Copy>(v: &mut Vec<T>, map: &[u32]) {
+            let mut w = 0;
+            for r in 0..v.len() {
+                if map[r] != NO_BODY {
+                    v[w] = v[r];
+                    w += 1;
+                }
+            }
+            v.truncate(w);
+        }
+        keep(&mut self.template, tmp);
+        keep(&mut self.material, tmp);
+        keep(&mut self.first_id, tmp);
+        keep(&mut self.mass, tmp);
+        keep(&mut self.inv_mass, tmp);
+        keep(&mut self.inv_inertia, tmp);
+        keep(&mut self.pos, tmp);
+        keep(&mut self.vel, tmp);
+        keep(&mut self.q, tmp);
+        keep(&mut self.l, tmp);
+        keep(&mut self.force, tmp);
+        keep(&mut self.torque, tmp);
+        for b in self.body.iter_mut() {
+            if *b != NO_BODY {
+                *b = tmp[*b as usize];
+            }
+        }
+        self.member_start.truncate(1);
+        let mut acc = 0u32;
+        for &t in &self.template {
+            acc += self.templates[t as usize].members.len() as u32;
+            self.member_start.push(acc);
         }
     }
 
@@ -302,8 +359,9 @@ impl World {
     /// [`ClumpTemplate::new`] makes them) and reserve room for `max_bodies` clumps. Once per
     /// world, before any clump is added (spheres may be added before or after). Errors: no
     /// template, a member radius above the world's `max_radius`, `max_bodies` 0 or above the
-    /// particle capacity, clumps already on, or [`ExitPolicy::Remove`] (removing part of a
-    /// rigid body at an outlet is not supported).
+    /// particle capacity, or clumps already on. With [`crate::ExitPolicy::Remove`] a body
+    /// leaves whole when any member leaves the domain (each member is logged as a removed
+    /// particle).
     pub fn enable_clumps(&mut self, templates: &[ClumpTemplate], max_bodies: u32) -> Result<()> {
         if self.clumps.on() {
             return Err(Error::Unsupported {
@@ -315,11 +373,6 @@ impl World {
                 what: "number of clump templates",
                 value: 0.0,
                 valid: ">= 1",
-            });
-        }
-        if self.cfg.on_exit == ExitPolicy::Remove {
-            return Err(Error::Unsupported {
-                what: "clumps with on_exit = remove (a body cannot lose members at an outlet)",
             });
         }
         if max_bodies == 0 || max_bodies > self.cfg.capacity.particles {

@@ -287,7 +287,7 @@ impl World {
     /// of them; `params` is the narrow-phase speed/accuracy knob. Once per world, before any
     /// superquadric is added. Refused: no shape, a bounding radius above `max_radius`, clumps
     /// already on (not combined yet), mesh walls, rect walls (also added later),
-    /// [`crate::ExitPolicy::Remove`], Hertz with [`CurvatureRadius::Skip`].
+    /// Hertz with [`CurvatureRadius::Skip`].
     pub fn enable_superquadrics(
         &mut self,
         shapes: &[Superquadric],
