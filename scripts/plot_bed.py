@@ -98,7 +98,7 @@ def snapshots(runs, k, out):
         axes[row][0].set_ylabel(f"{os.path.basename(os.path.normpath(d))}\nz (mm)", fontsize=7)
     fig.suptitle("orange: small, blue: large spheres (side view x-z)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "bed_snapshots.png"), dpi=150)
+    fig.savefig(os.path.join(out, "bed_snapshots.png"), dpi=100)
 
 
 def main(argv):
