@@ -904,7 +904,6 @@ impl World {
     /// excessive-overlap error naming the first offending contact in list order.
     pub(crate) fn sq_forces(&mut self, dt_hist: f64) -> Result<()> {
         let hs = self.stride as usize + WARM_LEN;
-        let chunk = par::SQ_CHUNK;
         let mut lists = core::mem::take(&mut self.sqs.lists);
         let mut pair_out = core::mem::take(&mut self.sqs.pair_out);
         let mut wall_out = core::mem::take(&mut self.sqs.wall_out);
@@ -913,53 +912,21 @@ impl World {
         wall_out.clear();
         wall_out.resize(lists.wall_p.len(), SqOut::default());
         let this = &*self;
-        let (la, lb) = (&lists.a, &lists.b);
-        let nc = par::chunks2_reduce(
+        let nc = solve_entries(
             &mut lists.hist,
-            chunk * hs,
+            hs,
             &mut pair_out,
-            chunk,
-            0u64,
-            |c, h, out| {
-                let mut n = 0u64;
-                for (j, o) in out.iter_mut().enumerate() {
-                    let k = c * chunk + j;
-                    let (r, failed) = this.sq_pair_entry(
-                        la[k] as usize,
-                        lb[k] as usize,
-                        &mut h[j * hs..(j + 1) * hs],
-                        dt_hist,
-                    );
-                    *o = r;
-                    n += failed as u64;
-                }
-                n
-            },
-            |x, y| x + y,
+            &lists.a,
+            &lists.b,
+            &|a, b, h| this.sq_pair_entry(a, b, h, dt_hist),
         );
-        let (lp, lw) = (&lists.wall_p, &lists.wall_w);
-        let wnc = par::chunks2_reduce(
+        let wnc = solve_entries(
             &mut lists.wall_hist,
-            chunk * hs,
+            hs,
             &mut wall_out,
-            chunk,
-            0u64,
-            |c, h, out| {
-                let mut n = 0u64;
-                for (j, o) in out.iter_mut().enumerate() {
-                    let k = c * chunk + j;
-                    let (r, failed) = this.sq_wall_entry(
-                        lp[k] as usize,
-                        lw[k] as usize,
-                        &mut h[j * hs..(j + 1) * hs],
-                        dt_hist,
-                    );
-                    *o = r;
-                    n += failed as u64;
-                }
-                n
-            },
-            |x, y| x + y,
+            &lists.wall_p,
+            &lists.wall_w,
+            &|p, w, h| this.sq_wall_entry(p, w, h, dt_hist),
         );
         // Apply in list order.
         let lim = self.cfg.timestep.max_overlap_fraction;
@@ -1015,6 +982,43 @@ impl World {
             None => Ok(()),
         }
     }
+}
+
+/// Run `entry(i, j, history)` for every list entry `(ia[k], ib[k])` (history rows of `hs`
+/// values) over fixed chunks of [`par::SQ_CHUNK`] entries, in parallel with `rayon`, storing
+/// each output in `out[k]`; returns how many did not converge (an integer sum: independent of
+/// the thread count).
+fn solve_entries<F>(
+    hist: &mut [f64],
+    hs: usize,
+    out: &mut [SqOut],
+    ia: &[u32],
+    ib: &[u32],
+    entry: &F,
+) -> u64
+where
+    F: Fn(usize, usize, &mut [f64]) -> (SqOut, bool) + Sync,
+{
+    let chunk = par::SQ_CHUNK;
+    par::chunks2_reduce(
+        hist,
+        chunk * hs,
+        out,
+        chunk,
+        0u64,
+        |c, h, out| {
+            let mut n = 0u64;
+            for (j, o) in out.iter_mut().enumerate() {
+                let k = c * chunk + j;
+                let (r, failed) =
+                    entry(ia[k] as usize, ib[k] as usize, &mut h[j * hs..(j + 1) * hs]);
+                *o = r;
+                n += failed as u64;
+            }
+            n
+        },
+        |x, y| x + y,
+    )
 }
 
 fn set_warm(h: &mut [f64], stride: usize, w: Warm) {
