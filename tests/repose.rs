@@ -128,3 +128,35 @@ fn repose_heap_depends_on_the_superquadric_shape() {
         );
     }
 }
+
+/// The sweep's superquadric shapes have the volume of a sphere of diameter D (closed-form
+/// volume) and the stated proportions and exponents.
+#[test]
+fn superquadric_shapes_have_the_sphere_volume_and_their_proportions() {
+    let d = 0.01;
+    let v = std::f64::consts::PI * d * d * d / 6.0;
+    for k in SqKind::ALL {
+        let s = k.shape(d).unwrap();
+        let h = s.half_axes();
+        assert!(
+            ((s.volume() - v) / v).abs() < 1e-12,
+            "{}: {} vs {v}",
+            k.name(),
+            s.volume()
+        );
+        let (ratio, n) = match k {
+            SqKind::Sphere => (1.0, (2.0, 2.0)),
+            SqKind::Ellipsoid => (2.0, (2.0, 2.0)),
+            SqKind::Cylinder => (1.0, (8.0, 2.0)),
+            SqKind::Cube => (1.0, (8.0, 8.0)),
+            SqKind::Box => (2.0, (8.0, 8.0)),
+        };
+        assert_eq!(h.x, h.y, "{}", k.name());
+        assert!((h.z / h.x - ratio).abs() < 1e-12, "{}", k.name());
+        assert_eq!(s.exponents(), n, "{}", k.name());
+        assert_eq!(SqKind::from_name(k.name()), Some(k));
+    }
+    // The superquadric sphere is the sphere of diameter D.
+    let s = SqKind::Sphere.shape(d).unwrap();
+    assert!((s.half_axes().x - 0.5 * d).abs() < 1e-15);
+}
