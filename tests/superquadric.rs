@@ -1,12 +1,12 @@
 //! Superquadrics (`tsubu_core::shape::superquadric`): volume and inertia (VALIDATION §5),
 //! gauge derivatives, support and bounding sphere, pair contact (spheres exactly, symmetry,
 //! warm start, random orientations against brute-force surface sampling, non-convergence
-//! reported), plane and cylinder walls.
+//! reported), plane and cylinder walls, edge circles (disk rims, cylinder ends).
 use tsubu_core::rigid::Quat;
 use tsubu_core::rng::Rng;
 use tsubu_core::shape::superquadric::{
-    beta_fn, ln_gamma, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose,
-    SqParams, SqStatus, Superquadric, Warm,
+    beta_fn, ln_gamma, sq_circle, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide,
+    Pose, SqParams, SqStatus, Superquadric, Warm,
 };
 use tsubu_core::V3;
 
@@ -1139,4 +1139,146 @@ fn cylinder_wall_fallback_is_the_deepest_iterate() {
         worst < 1e-4,
         "fallback shortfall {worst} m (body half size 4e-3)"
     );
+}
+
+/// Edge circles (a disk's rim, a cylinder's end; `sq_circle`): a sphere's contact is exact
+/// (overlap r − distance to the circle, normal towards the nearest circle point); an ellipsoid
+/// crossed by a nearly straight arc at x = x0 has the depth a − x0 along its long axis;
+/// random orientations of a box-like body: the edge point found lies on the circle and is no
+/// shallower (in the gauge Φ) than the deepest of 20 001 samples of the arc, there is a
+/// contact exactly when the sampled arc enters the body, and the overlap is the smallest
+/// support gap over 20 000 sampled directions normal to the edge (no local minimum taken).
+#[test]
+fn circle_edge_contacts() {
+    let p = SqParams::default();
+    let tau = std::f64::consts::TAU;
+    let mut rng = Rng::new(5);
+    // Sphere against the circle of radius rc in the plane z = 0.
+    let r = 2e-3;
+    let rc = 0.05;
+    let s = Superquadric::sphere(r).unwrap();
+    let (mut hits, mut misses) = (0, 0);
+    for _ in 0..200 {
+        let th = rng.range(0.0, tau);
+        let er = V3::new(th.cos(), th.sin(), 0.0);
+        let (dr, dz) = (rng.range(-2.5e-3, 2.5e-3), rng.range(-2.5e-3, 2.5e-3));
+        let x = er * (rc + dr) + V3::Z * dz;
+        let dist = (dr * dr + dz * dz).sqrt();
+        let c = sq_circle(&s, &pose(x, random_quat(&mut rng)), V3::ZERO, V3::Z, rc, &p);
+        if dist < r - 1e-9 {
+            let c = c.unwrap();
+            hits += 1;
+            assert!(
+                (c.overlap - (r - dist)).abs() < 1e-14,
+                "{} vs {}",
+                c.overlap,
+                r - dist
+            );
+            let to_edge = (er * rc - x) * (1.0 / dist);
+            // The direction is found to √tol = 1e-6 rad (the overlap, at a minimum, to tol).
+            assert!(
+                (c.normal - to_edge).norm() < 2e-6,
+                "{:?} vs {to_edge:?}",
+                c.normal
+            );
+            let edge = c.point - c.normal * (0.5 * c.overlap);
+            assert!((edge - er * rc).norm() < 1e-8, "{edge:?}");
+            assert!((c.radius - r).abs() < 1e-12 * r);
+        } else if dist > r + 1e-9 {
+            assert!(c.is_none(), "{dist} {c:?}");
+            misses += 1;
+        }
+    }
+    assert!(hits > 50 && misses > 50, "{hits} {misses}");
+    // Ellipsoid (a, b, c) = (3, 1, 2) mm at the origin; a circle of radius 1 m through
+    // (x0, 0, 0), tangent to y there: the deepest edge point is (x0, 0, 0), the surface point
+    // on its ray (a, 0, 0), normal +x, overlap a − x0.
+    let e = Superquadric::new(3e-3, 1e-3, 2e-3, 2.0, 2.0).unwrap();
+    let x0 = 2.5e-3;
+    let c = sq_circle(
+        &e,
+        &pose(V3::ZERO, Quat::IDENTITY),
+        V3::new(x0 + 1.0, 0.0, 0.0),
+        V3::Z,
+        1.0,
+        &p,
+    )
+    .unwrap();
+    assert!((c.overlap - 0.5e-3).abs() < 1e-14, "{}", c.overlap);
+    assert!((c.normal - V3::X).norm() < 2e-6, "{:?}", c.normal);
+    // Box-like body, random orientations and positions near the edge.
+    let bx = Superquadric::new(2e-3, 2e-3, 4e-3, 8.0, 8.0).unwrap();
+    let (mut hits, mut misses) = (0, 0);
+    for _ in 0..60 {
+        let q = random_quat(&mut rng);
+        let th = rng.range(0.0, tau);
+        let er = V3::new(th.cos(), th.sin(), 0.0);
+        let et = V3::new(-th.sin(), th.cos(), 0.0);
+        let x = er * (rc + rng.range(-4e-3, 4e-3)) + V3::Z * rng.range(-4e-3, 4e-3);
+        let ps = pose(x, q);
+        let gauge_at = |t: f64| {
+            let y = er * (rc * t.cos()) + et * (rc * t.sin());
+            bx.gauge(q.rotate_inv(y - x))
+        };
+        // The arc within the bounding sphere lies within |t| < 2 rb / rc.
+        let span = 2.0 * bx.bounding_radius() / rc;
+        let m = 20_000;
+        let sampled = (0..=m)
+            .map(|k| gauge_at(-span + 2.0 * span * k as f64 / m as f64))
+            .fold(f64::MAX, f64::min);
+        match sq_circle(&bx, &ps, V3::ZERO, V3::Z, rc, &p) {
+            Some(c) => {
+                hits += 1;
+                let edge = c.point - c.normal * (0.5 * c.overlap);
+                let rho = (edge.x * edge.x + edge.y * edge.y).sqrt();
+                assert!((rho - rc).abs() < 1e-12 && edge.z.abs() < 1e-15, "{edge:?}");
+                let found = bx.gauge(q.rotate_inv(edge - x));
+                assert!(found <= sampled + 1e-10, "{found} above sampled {sampled}");
+                assert!(found < 1.0 && c.overlap > 0.0);
+                // The gap h(n) − (q − x)·n over directions n normal to the edge's tangent.
+                let u = V3::new(edge.x, edge.y, 0.0) * (1.0 / rho);
+                let gap = (0..20_000)
+                    .map(|k| {
+                        let a = tau * k as f64 / 20_000.0;
+                        let n = u * a.cos() + V3::Z * a.sin();
+                        q.rotate(bx.support(q.rotate_inv(n))).dot(n) - (edge - x).dot(n)
+                    })
+                    .fold(f64::MAX, f64::min);
+                assert!(
+                    c.overlap <= gap * (1.0 + 1e-9) + 1e-15,
+                    "overlap {} above the sampled minimum gap {gap}",
+                    c.overlap
+                );
+                assert!(c.overlap > gap * (1.0 - 1e-3), "{} vs {gap}", c.overlap);
+                assert!(
+                    (c.normal.norm() - 1.0).abs() < 1e-14
+                        && c.normal.dot(V3::Z.cross(u)).abs() < 1e-12
+                );
+            }
+            None => {
+                misses += 1;
+                assert!(sampled >= 1.0 - 1e-9, "missed an edge at gauge {sampled}");
+            }
+        }
+    }
+    assert!(hits > 10 && misses > 10, "{hits} {misses}");
+    // Apart and non-finite input: no contact.
+    assert!(sq_circle(
+        &bx,
+        &pose(V3::new(1.0, 0.0, 0.0), Quat::IDENTITY),
+        V3::ZERO,
+        V3::Z,
+        rc,
+        &p
+    )
+    .is_none());
+    assert!(sq_circle(
+        &bx,
+        &pose(V3::new(f64::NAN, 0.0, 0.0), Quat::IDENTITY),
+        V3::ZERO,
+        V3::Z,
+        rc,
+        &p
+    )
+    .is_none());
 }

@@ -5,7 +5,7 @@
 mod common;
 use common::*;
 use tsubu_core::rigid::Quat;
-use tsubu_core::shape::superquadric::{sq_plane, Pose, SqParams, Superquadric};
+use tsubu_core::shape::superquadric::{sq_circle, sq_plane, Pose, SqParams, Superquadric};
 use tsubu_core::*;
 
 /// The set-up of tests/chung_ooi.rs (two spheres head-on at ±v, or one onto a rigid plane at
@@ -250,9 +250,10 @@ fn ellipsoid_rests_on_its_flat_side_at_height_c() {
     assert_eq!(w.sq_not_converged(), (0, 0));
 }
 
-/// A disk wall is the plane's face where the body's centre projects inside it: an ellipsoid
-/// on a disk follows the same bits as on a plane; one placed with its centre past the rim
-/// falls through the disk's plane; one under the disk bounces off its lower face.
+/// A disk wall is the plane's face where the body's centre projects inside it, and its rim
+/// (an edge circle) beyond: an ellipsoid on a disk follows the same bits as on a plane; one
+/// placed with its centre past the rim meets the edge, is pushed off and falls past the
+/// disk; one under the disk bounces off its lower face.
 #[test]
 fn disk_wall_supports_a_superquadric_over_its_face_only() {
     let (a, b, c) = (2e-3, 1.5e-3, 1e-3);
@@ -269,13 +270,26 @@ fn disk_wall_supports_a_superquadric_over_its_face_only() {
     assert_eq!(on_plane.state_hash(), on_disk.state_hash());
     let z_rest = on_disk.clump_positions()[0].z;
     assert!((z_rest - c).abs() < 0.01 * c, "rests at {z_rest}");
-    // Centre 3 mm from the centre of a 2 mm disk (the body still reaches 1 mm over it): no
-    // support; in 10 ms it falls 0.49 mm.
+    // Centre 3 mm from the centre of a 2 mm disk (the body reaches 1 mm over it): the face
+    // does not hold it; it drops 0.13 mm onto the rim (at x = −1 mm its lower surface is
+    // 0.87 c below the centre), the edge pushes it away (+x) and it falls past the disk.
     let mut past = on_wall(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0, disk(-3e-3, 2e-3));
-    past.run(5_000).unwrap();
-    let z = past.clump_positions()[0].z;
-    println!("past the rim: z = {z:.4e} (rest height {z_rest:.4e})");
-    assert!(z < c - 0.4e-3, "centre past the rim held at {z}");
+    let mut touched = 0;
+    for _ in 0..20_000 {
+        past.step().unwrap();
+        touched += past.wall_contact_count();
+        if past.clump_positions()[0].z < -c {
+            break; // below the disk's plane (the domain ends at −rb)
+        }
+    }
+    let (x, v) = (past.clump_positions()[0], past.clump_velocities()[0]);
+    println!("past the rim: centre {x:?}, velocity {v:?}, steps on the edge {touched}");
+    assert!(touched > 10, "never met the rim");
+    assert!(x.z < -c, "centre past the rim held at {}", x.z);
+    assert!(
+        x.x > 0.0 && v.x > 0.0,
+        "not pushed off the edge: {x:?} {v:?}"
+    );
     // Under the disk, moving up at 0.1 m/s with 0.1 mm to go (free flight would rise 0.5 mm):
     // the lower face turns it back.
     let mut under = on_wall(s, c + 2e-5, Quat::IDENTITY, 2e-6, 0.0, disk(0.0, 5e-3));
@@ -903,48 +917,93 @@ fn energy_and_contact_counts_include_superquadric_contacts() {
     assert!(w.energy().elastic > 0.0);
 }
 
-/// A finite cylinder's side acts only while the body's centre is within its length: a long
-/// ellipsoid below the lower end, tilted so that its tip reaches over the rim into the shell's
-/// height range from outside, gets no force (before, it met the shell with an overlap of half
-/// its length — what failed the repose sweep when bodies flowed out under the lifted cylinder).
+/// A finite cylinder: its side acts while the body's centre is within its length; beyond an
+/// end, the end's edge circle does (`sq_circle`). A long ellipsoid standing below the lower end,
+/// its flank reaching over the rim — bodies flowing out under the lifted cylinder of the
+/// repose test do this — gets one contact from the edge, which pushes it inwards and down,
+/// with the small overlap of the edge in its flank. Before the edge existed, such a body got
+/// no force at all and could move round the edge into the shell (the full repose sweep's box
+/// case failed that way with an overlap of 0.57 bounding radii); before the side was cut at
+/// the ends, it met the side with an overlap of half its length.
 #[test]
-fn cylinder_side_ignores_bodies_whose_centre_is_beyond_an_end() {
+fn cylinder_end_edge_pushes_a_straddling_body_off_the_rim() {
     let m = Material::new(1e7, 0.3, 2500.0);
     let (a, c) = (2e-3, 4e-3);
     let s = Superquadric::new(a, a, c, 2.0, 2.0).unwrap();
-    let mut w = world(1e-6, c, 0.05, 2, hertz_elastic(), pair(0.5, 0.5), m);
-    let rigid = w.add_material(Material::rigid()).unwrap();
     let r = 0.02;
-    w.add_wall(Wall {
-        shape: WallShape::Cylinder {
-            base: V3::ZERO,
-            axis: V3::Z,
-            radius: r,
-            length: 0.03,
-        },
-        material: rigid,
-        motion: WallMotion::default(),
-    })
-    .unwrap();
-    w.enable_superquadrics(&[s], 2, SqParams::default())
+    let cyl = |w: &mut World| {
+        let rigid = w.add_material(Material::rigid()).unwrap();
+        w.add_wall(Wall {
+            shape: WallShape::Cylinder {
+                base: V3::ZERO,
+                axis: V3::Z,
+                radius: r,
+                length: 0.03,
+            },
+            material: rigid,
+            motion: WallMotion::default(),
+        })
         .unwrap();
-    // Long axis tilted 45° towards the axis (−x) and up: the tip is at x ≈ r − 0.5 c,
-    // z ≈ +0.5 c, inside the shell's radius and above its lower end.
-    let q = Quat::from_axis_angle(V3::Y, -core::f64::consts::FRAC_PI_4);
-    w.add_superquadric(SqSpec::at(0, V3::new(r + 0.2 * c, 0.0, -0.2 * c), q, 0))
+        w.enable_superquadrics(&[s], 2, SqParams::default())
+            .unwrap();
+    };
+    let mut w = world(1e-6, c, 0.05, 2, hertz_elastic(), pair(0.5, 0.5), m);
+    cyl(&mut w);
+    // Centre 1 mm below the lower end, its outer side 0.2 mm beyond the shell's radius; at the
+    // rim's height (1 mm above the centre) the body reaches ρ = r + 0.136 mm.
+    let x0 = V3::new(r - a + 2e-4, 0.0, -1e-3);
+    w.add_superquadric(SqSpec::at(0, x0, Quat::IDENTITY, 0))
         .unwrap();
-    let tip = w.clump_positions()[0] + q.rotate(V3::new(0.0, 0.0, c));
-    assert!(tip.x < r && tip.z > 0.0, "tip {tip:?}");
     w.step().unwrap();
+    assert_eq!(w.wall_contact_count(), 1);
+    let f = w.forces()[0];
+    println!("straddling the rim: force {f:?}");
+    assert!(f.x < 0.0 && f.z < 0.0 && f.x.abs() > f.z.abs(), "{f:?}");
+    // The edge's overlap, from the gap of the body's xz-section (an ellipse, semi-axes a and
+    // c) at the edge point (r, 0, 0): the shortest distance from (dx, dz) = (1.8, 1) mm to the
+    // ellipse, by dense sampling of the ellipse.
+    let (dx, dz) = (r - x0.x, -x0.z);
+    let dist = (0..200_000)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 200_000.0;
+            ((a * t.cos() - dx).powi(2) + (c * t.sin() - dz).powi(2)).sqrt()
+        })
+        .fold(f64::MAX, f64::min);
+    let edge = sq_circle(
+        &s,
+        &Pose::new(x0, Quat::IDENTITY),
+        V3::ZERO,
+        V3::Z,
+        r,
+        &SqParams::default(),
+    )
+    .unwrap();
+    println!(
+        "edge overlap {:.6e}, distance to the section's boundary {dist:.6e}",
+        edge.overlap
+    );
+    assert!(
+        (edge.overlap - dist).abs() < 1e-6 * dist,
+        "{} vs {dist}",
+        edge.overlap
+    );
+    // The world's force (after one step's drift) is along the edge contact's normal, towards
+    // the body.
+    assert!(
+        (f.normalized().unwrap() + edge.normal).norm() < 1e-4,
+        "{f:?} {:?}",
+        edge.normal
+    );
+    // Released, it leaves the edge without an error.
+    for _ in 0..4000 {
+        w.step().unwrap();
+    }
     assert_eq!(w.wall_contact_count(), 0);
-    assert_eq!(w.forces()[0], V3::ZERO);
+    assert!(w.clump_positions()[0].x < x0.x);
     // The same body with its centre above the lower end, inside the shell and touching it:
-    // an ordinary contact.
+    // an ordinary side contact.
     let mut w2 = world(1e-6, c, 0.05, 2, hertz_elastic(), pair(0.5, 0.5), m);
-    w2.add_material(Material::rigid()).unwrap();
-    w2.add_wall(w.walls()[0]).unwrap();
-    w2.enable_superquadrics(&[s], 2, SqParams::default())
-        .unwrap();
+    cyl(&mut w2);
     w2.add_superquadric(SqSpec::at(
         0,
         V3::new(r - a + 1e-5, 0.0, 0.01),

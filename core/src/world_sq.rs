@@ -21,8 +21,10 @@
 //!   parallel with rayon), then one sequential pass in list order adds each force at the
 //!   contact point to both particles (torque `(p − x) × F` about each centre, plus rolling), then the second half kick runs as a separate pass (as with mesh
 //!   walls); the body reduction of the clumps follows.
-//! * **Walls.** Plane, disk (its face) and cylinder through [`sq_plane`] / [`sq_cylinder`]; rect
-//!   and mesh walls are refused at creation ([`Error::Unsupported`]).
+//! * **Walls.** Plane, disk (its face) and cylinder (its side) through [`sq_plane`] /
+//!   [`sq_cylinder`]; the disk's rim and the cylinder's end circles through [`sq_circle`]
+//!   where the face or side does not apply (see `sq_wall_solve`); rect and mesh
+//!   walls are refused at creation ([`Error::Unsupported`]).
 //! * `SqStatus::NotConverged` (pairs) and unconverged cylinder solves are counted
 //!   ([`World::sq_not_converged`]); such a pair contributes no force that step and keeps its
 //!   tangential spring; such a cylinder contact uses the solve's deepest iterate.
@@ -37,8 +39,8 @@ use crate::par;
 use crate::rigid::Quat;
 use crate::shape::clump::{ClumpTemplate, MassMethod, Sphere};
 use crate::shape::superquadric::{
-    sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqOutcome, SqParams,
-    SqStatus, SqWallContact, Superquadric, Warm,
+    sq_circle, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqOutcome,
+    SqParams, SqStatus, SqWallContact, Superquadric, Warm,
 };
 use crate::vec3::V3;
 use crate::wall::WallShape;
@@ -630,6 +632,10 @@ impl World {
 
     /// Narrow phase of superquadric `p` against wall `w` displaced by `off`: (converged,
     /// contact). An unconverged cylinder solve gives its fallback contact (deepest iterate).
+    /// Finite walls: a disk's face acts while the centre projects inside the disk, its rim
+    /// beyond; a cylinder's side acts while the centre and the contact point are within its
+    /// length, else the edge circle of the nearer end ([`sq_circle`]; one end only, so a
+    /// cylinder shorter than a body is not modelled).
     fn sq_wall_solve(
         &self,
         p: usize,
@@ -651,29 +657,40 @@ impl World {
             } => {
                 let base = base + off;
                 let d = self.pos[p] - base;
-                // Only while the centre is within the cylinder's length: the rims are not
-                // contacts (a body whose centre is beyond an end gets no force from the side;
-                // without this a body straddling the rim — e.g. flowing out under a lifted
-                // cylinder — would switch sides and meet the shell with a deep overlap).
-                if !(0.0..=length).contains(&d.dot(axis)) {
-                    return (true, None);
+                let h = d.dot(axis);
+                // The side, while the centre is within the cylinder's length and the deepest
+                // point found is too (a body whose centre is beyond an end would otherwise
+                // switch sides and meet the shell with a deep overlap).
+                let mut converged = true;
+                if (0.0..=length).contains(&h) {
+                    let rho = (d - axis * h).norm();
+                    let side = if rho < radius {
+                        CylinderSide::Inside
+                    } else {
+                        CylinderSide::Outside
+                    };
+                    let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
+                    converged = o.converged;
+                    let c = o.contact.filter(|c| {
+                        let s = (c.point - base).dot(axis);
+                        (0.0..=length).contains(&s)
+                    });
+                    if c.is_some() {
+                        return (converged, c);
+                    }
                 }
-                let rho = (d - axis * d.dot(axis)).norm();
-                let side = if rho < radius {
-                    CylinderSide::Inside
+                // Otherwise the edge circle of the nearer end: a body straddling the rim (e.g.
+                // flowing out under a lifted cylinder) is pushed off the edge, as a sphere is;
+                // without it such a body could move round the edge into the shell.
+                let end = if h < 0.5 * length {
+                    base
                 } else {
-                    CylinderSide::Outside
+                    base + axis * length
                 };
-                let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
-                let c = o.contact.filter(|c| {
-                    let s = (c.point - base).dot(axis);
-                    (0.0..=length).contains(&s)
-                });
-                (o.converged, c)
+                (converged, sq_circle(&sh, &pose, end, axis, radius, params))
             }
             // The disk's face, on the side of the particle's centre, while the centre
-            // projects inside the disk; the rim is not a contact (a body whose centre has
-            // passed the rim leaves the face and falls).
+            // projects inside the disk; beyond that, its rim (an edge circle).
             WallShape::Disk {
                 center,
                 normal,
@@ -687,7 +704,7 @@ impl World {
                 let c = if inside {
                     sq_plane(&sh, &pose, c0, face, params)
                 } else {
-                    None
+                    sq_circle(&sh, &pose, c0, normal, radius, params)
                 };
                 (true, c)
             }

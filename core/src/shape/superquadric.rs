@@ -1693,3 +1693,150 @@ pub fn sq_cylinder(
         converged,
     )
 }
+
+/// Samples of each bracketing pass of [`sq_circle`].
+const RIM_SAMPLES: u32 = 24;
+/// Golden-section steps of [`sq_circle`] at most per search (the bracket shrinks by 0.618
+/// per step).
+const RIM_MAX_STEPS: u32 = 100;
+
+/// Minimum of `f` over `[lo, hi]`: `n` samples, then golden-section refinement between the
+/// neighbours of the best sample until the bracket is shorter than `tol`. `periodic`: the
+/// interval is one period (the neighbours of an end sample wrap round). Returns the argument
+/// and the value (the best sample if nothing better is found).
+fn min_1d(
+    f: impl Fn(f64) -> f64,
+    lo: f64,
+    hi: f64,
+    n: u32,
+    periodic: bool,
+    tol: f64,
+) -> (f64, f64) {
+    let m = if periodic { n } else { n - 1 };
+    let step = (hi - lo) / m as f64;
+    let at = |k: u32| lo + step * k as f64;
+    let mut best = (0u32, f64::INFINITY);
+    for k in 0..n {
+        let v = f(at(k));
+        if v < best.1 {
+            best = (k, v);
+        }
+    }
+    if !best.1.is_finite() {
+        return (at(best.0), best.1);
+    }
+    let (mut a, mut b) = if periodic {
+        (at(best.0) - step, at(best.0) + step)
+    } else {
+        (at(best.0.saturating_sub(1)), at((best.0 + 1).min(n - 1)))
+    };
+    let g = 0.5 * (math::sqrt(5.0) - 1.0);
+    let mut x1 = b - g * (b - a);
+    let mut x2 = a + g * (b - a);
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    let mut steps = 0;
+    while b - a > tol && steps < RIM_MAX_STEPS {
+        steps += 1;
+        if f1 <= f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = f(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = f(x2);
+        }
+    }
+    let (x, v) = if f1 <= f2 { (x1, f1) } else { (x2, f2) };
+    if best.1 < v {
+        (at(best.0), best.1)
+    } else {
+        (x, v)
+    }
+}
+
+/// Superquadric against a circle edge — the rim of a disk or an end of a finite cylinder:
+/// centre `cc`, unit `axis` normal to the circle's plane, `radius`. Two 1-D searches
+/// ([`RIM_SAMPLES`] samples, then golden section to `√tol` relative, enough for values
+/// accurate to `tol` at a minimum):
+/// 1. the edge point `q` deepest inside the body (smallest gauge Φ) on the arc inside the
+///    bounding sphere; `None` if Φ(q) ≥ 1 (the edge misses the body);
+/// 2. the direction `n` perpendicular to the edge's tangent at `q` that minimises the gap
+///    `h(n) − (q − x)·n` (`h` the body's support function): the shortest translation, normal
+///    to the edge, that frees the body from the edge taken as straight — exact for a straight
+///    edge, and for a sphere against the circle.
+///
+/// The contact: overlap = that gap, normal `n` (particle → edge), contact point `q + n ov/2`,
+/// Hertz radius = the particle's curvature radius at its support point in `n`.
+pub fn sq_circle(
+    sq: &Superquadric,
+    pose: &Pose,
+    cc: V3,
+    axis: V3,
+    radius: f64,
+    p: &SqParams,
+) -> Option<SqWallContact> {
+    let rb = sq.bounding_radius();
+    let d = pose.position - cc;
+    let s = d.dot(axis);
+    let rv = d - axis * s;
+    let rho = rv.norm();
+    let dr = rho - radius;
+    // Distance from the centre to the circle at least rb (or NaN): apart.
+    let near = dr * dr + s * s < rb * rb;
+    if !near || radius.is_nan() || radius <= 0.0 {
+        return None;
+    }
+    let e1 = if rho > 0.0 {
+        rv * (1.0 / rho)
+    } else {
+        axis.any_perpendicular()
+    };
+    let e2 = axis.cross(e1);
+    // Half-angle of the arc inside the bounding sphere: |c(θ) − x|² < rb² ⇔ cos θ > k.
+    let half = if rho > 0.0 {
+        let k = (rho * rho + radius * radius + s * s - rb * rb) / (2.0 * rho * radius);
+        if k <= -1.0 {
+            math::PI
+        } else {
+            let k = math::min(k, 1.0);
+            math::atan2(math::sqrt(1.0 - k * k), k)
+        }
+    } else {
+        math::PI
+    };
+    let rt = math::sqrt(p.tol);
+    let radial = |t: f64| e1 * math::cos(t) + e2 * math::sin(t);
+    let rot = pose.orientation;
+    let phi = |t: f64| sq.gauge(rot.rotate_inv(cc + radial(t) * radius - pose.position));
+    let (t, f) = min_1d(phi, -half, half, RIM_SAMPLES, false, rt * rb / radius);
+    if f.is_nan() || f >= 1.0 {
+        return None;
+    }
+    let u = radial(t);
+    let q = cc + u * radius;
+    let qx = q - pose.position;
+    // Directions normal to the edge's tangent (axis × u): n(ψ) = u cos ψ + axis sin ψ.
+    let dir = |a: f64| u * math::cos(a) + axis * math::sin(a);
+    let gap = |a: f64| {
+        let n = dir(a);
+        rot.rotate(sq.support(rot.rotate_inv(n))).dot(n) - qx.dot(n)
+    };
+    let (a, ov) = min_1d(gap, 0.0, 2.0 * math::PI, RIM_SAMPLES, true, rt);
+    if ov.is_nan() || ov <= 0.0 {
+        return None;
+    }
+    let normal = dir(a);
+    let sb = sq.support(rot.rotate_inv(normal));
+    Some(SqWallContact {
+        overlap: ov,
+        normal,
+        point: q + normal * (0.5 * ov),
+        point_particle: q + normal * ov,
+        radius: sq.curvature_radius(sb, p.curvature, p.radius_cap),
+    })
+}
