@@ -349,3 +349,45 @@ fn load_errors_name_the_file() {
     let e = checkpoint::load(dir.join("missing.json")).expect_err("must fail");
     assert!(matches!(e, CheckpointError::Io { .. }), "{e}");
 }
+
+/// External loads exist only once set: a dry world stores (and its step reads) none; setting a
+/// zero load creates them, costs 48 B per particle and changes no bit; a world with real loads
+/// round-trips through a checkpoint and continues bit for bit; a dry or all-zero checkpoint
+/// restores dry.
+#[test]
+fn external_loads_are_stored_only_once_set_and_restore() {
+    use tsubu_core::V3;
+    let mut dry = world_at(N);
+    assert!(dry.external_forces().is_empty() && dry.external_torques().is_empty());
+    let mut zero = world_at(N);
+    zero.set_external(0, V3::ZERO, V3::ZERO).unwrap();
+    assert_eq!(zero.external_forces().len(), zero.len());
+    assert_eq!(zero.external_torques().len(), zero.len());
+    assert_eq!(zero.state_hash(), dry.state_hash());
+    let (used_dry, used_zero) = (dry.memory_bytes().1, zero.memory_bytes().1);
+    assert_eq!(used_zero - used_dry, 48 * zero.len() as u64);
+    dry.run(M - N).unwrap();
+    zero.run(M - N).unwrap();
+    assert_eq!(zero.state_hash(), dry.state_hash());
+    // Real loads change the run and survive a checkpoint.
+    let mut wet = world_at(N);
+    for i in 0..wet.len() {
+        let f = V3::new(0.0, 0.0, 1e-7 * i as f64);
+        wet.set_external(i, f, V3::new(1e-10, 0.0, 0.0)).unwrap();
+    }
+    let mut restored = checkpoint::from_str(&checkpoint::to_string(&wet).unwrap()).unwrap();
+    assert_eq!(restored.external_forces(), wet.external_forces());
+    assert_eq!(restored.state_hash(), wet.state_hash());
+    wet.run(M - N).unwrap();
+    restored.run(M - N).unwrap();
+    assert_eq!(restored.state_hash(), wet.state_hash());
+    assert_ne!(wet.state_hash(), dry.state_hash());
+    let r = checkpoint::from_str(&checkpoint::to_string(&dry).unwrap()).unwrap();
+    assert!(r.external_forces().is_empty());
+    assert_eq!(r.state_hash(), dry.state_hash());
+    // All-zero loads (also those of checkpoints written before loads were created on first
+    // use) are dropped on restore, with the same hash.
+    let r = checkpoint::from_str(&checkpoint::to_string(&zero).unwrap()).unwrap();
+    assert!(r.external_forces().is_empty());
+    assert_eq!(r.state_hash(), zero.state_hash());
+}

@@ -268,8 +268,10 @@ impl World {
             h.v3(self.omega[i]);
             h.v3(self.force[i]);
             h.v3(self.torque[i]);
-            h.v3(self.ext_force[i]);
-            h.v3(self.ext_torque[i]);
+            // Absent external loads hash as the zeros they stand for.
+            let ext = self.ext_on();
+            h.v3(if ext { self.ext_force[i] } else { V3::ZERO });
+            h.v3(if ext { self.ext_torque[i] } else { V3::ZERO });
             h.v3(self.pos0[i]);
         }
         let l = &self.lists;
@@ -330,11 +332,11 @@ impl World {
             self.omega.len(),
             self.force.len(),
             self.torque.len(),
-            self.ext_force.len(),
-            self.ext_torque.len(),
             self.pos0.len(),
         ];
-        if lens.iter().any(|&x| x != n) {
+        // External loads: absent (empty) or one per particle.
+        let ext = self.ext_force.len();
+        if lens.iter().any(|&x| x != n) || !(ext == 0 || ext == n) || self.ext_torque.len() != ext {
             return Err(corrupt("checkpoint particle arrays (lengths differ)"));
         }
         if self.walls.len() > cap.walls as usize || self.wall_off0.len() != self.walls.len() {
@@ -379,14 +381,19 @@ impl World {
                     i,
                 ));
             }
+            let (ef, et) = if ext == 0 {
+                (V3::ZERO, V3::ZERO)
+            } else {
+                (self.ext_force[i], self.ext_torque[i])
+            };
             for v in [
                 self.pos[i],
                 self.vel[i],
                 self.omega[i],
                 self.force[i],
                 self.torque[i],
-                self.ext_force[i],
-                self.ext_torque[i],
+                ef,
+                et,
                 self.pos0[i],
             ] {
                 if !v.is_finite() {
@@ -500,11 +507,19 @@ impl World {
             &mut self.omega,
             &mut self.force,
             &mut self.torque,
-            &mut self.ext_force,
-            &mut self.ext_torque,
             &mut self.pos0,
         ] {
             reserve(v, np);
+        }
+        // External loads that are all zero (e.g. a checkpoint of a dry world written before
+        // they were created on first use) are dropped: the same state, and the same bits.
+        let all_zero = |v: &[V3]| v.iter().all(|x| *x == V3::ZERO);
+        if ext > 0 && all_zero(&self.ext_force) && all_zero(&self.ext_torque) {
+            self.ext_force = alloc::vec::Vec::new();
+            self.ext_torque = alloc::vec::Vec::new();
+        } else if ext > 0 {
+            reserve(&mut self.ext_force, np);
+            reserve(&mut self.ext_torque, np);
         }
         reserve(&mut self.walls, cap.walls as usize);
         reserve(&mut self.wall_off0, cap.walls as usize);

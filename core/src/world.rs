@@ -331,6 +331,8 @@ pub struct World {
     pub(crate) omega: Vec<V3>,
     pub(crate) force: Vec<V3>,
     pub(crate) torque: Vec<V3>,
+    /// External loads ([`World::set_external`]): empty until the first call (a scene without
+    /// them — every dry scene — neither stores nor reads them), then one entry per particle.
     pub(crate) ext_force: Vec<V3>,
     pub(crate) ext_torque: Vec<V3>,
     /// Positions at the last list build.
@@ -518,8 +520,8 @@ impl World {
             omega: Vec::with_capacity(n),
             force: Vec::with_capacity(n),
             torque: Vec::with_capacity(n),
-            ext_force: Vec::with_capacity(n),
-            ext_torque: Vec::with_capacity(n),
+            ext_force: Vec::new(),
+            ext_torque: Vec::new(),
             pos0: Vec::with_capacity(n),
             wall_off0: Vec::with_capacity(cfg.capacity.walls as usize),
             lists: Lists::with_capacity(&cfg.capacity, stride as usize),
@@ -720,8 +722,10 @@ impl World {
         self.omega.push(p.omega);
         self.force.push(self.cfg.gravity * mass);
         self.torque.push(V3::ZERO);
-        self.ext_force.push(V3::ZERO);
-        self.ext_torque.push(V3::ZERO);
+        if self.ext_on() {
+            self.ext_force.push(V3::ZERO);
+            self.ext_torque.push(V3::ZERO);
+        }
         self.pos0.push(p.position);
         if self.clumps.on() {
             self.clumps.body.push(crate::world_clump::NO_BODY);
@@ -814,13 +818,19 @@ impl World {
     pub fn torques(&self) -> &[V3] {
         &self.torque
     }
-    /// External forces per particle (as set by [`World::set_external`]).
+    /// External forces per particle (as set by [`World::set_external`]); **empty** until
+    /// the first `set_external` call (all zero then), one entry per particle after it.
     pub fn external_forces(&self) -> &[V3] {
         &self.ext_force
     }
-    /// External torques per particle.
+    /// External torques per particle (empty until the first `set_external`, as
+    /// [`World::external_forces`]).
     pub fn external_torques(&self) -> &[V3] {
         &self.ext_torque
+    }
+    /// Whether external loads are stored (after the first [`World::set_external`]).
+    pub(crate) fn ext_on(&self) -> bool {
+        !self.ext_force.is_empty()
     }
     pub fn stats(&self) -> Stats {
         self.stats
@@ -862,6 +872,16 @@ impl World {
         let id = self.id[i];
         check_v3("external force", force, Some(id))?;
         check_v3("external torque", torque, Some(id))?;
+        if !self.ext_on() {
+            // First use: the arrays are created here, at the world's particle capacity, all
+            // zero (between steps; stepping itself still allocates nothing).
+            let cap = self.cfg.capacity.particles as usize;
+            let n = self.len();
+            for v in [&mut self.ext_force, &mut self.ext_torque] {
+                v.reserve_exact(cap.max(n));
+                v.resize(n, V3::ZERO);
+            }
+        }
         // Applied at once: the stored total force (used by the next half kick) is corrected by
         // the change, so no extra force evaluation is needed.
         if self.clumps.on() && self.clumps.body[i] != crate::world_clump::NO_BODY {
@@ -1486,8 +1506,10 @@ impl World {
         permute(&mut self.omega, perm, &mut s.tmp_v3);
         permute(&mut self.force, perm, &mut s.tmp_v3);
         permute(&mut self.torque, perm, &mut s.tmp_v3);
-        permute(&mut self.ext_force, perm, &mut s.tmp_v3);
-        permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
+        if !self.ext_force.is_empty() {
+            permute(&mut self.ext_force, perm, &mut s.tmp_v3);
+            permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
+        }
         if self.clumps.on() {
             permute(&mut self.clumps.body, perm, &mut s.tmp_u32);
             if removed_any {
@@ -1687,6 +1709,7 @@ impl World {
             let lists = &this.lists;
             let s = &this.scratch;
             let g = this.cfg.gravity;
+            let ext = !this.ext_force.is_empty();
             let part = Part {
                 p0: 0,
                 w0: 0,
@@ -1739,8 +1762,12 @@ impl World {
                         };
                     }
                     // Gather.
-                    let mut f = g * this.mass[i] + this.ext_force[i];
-                    let mut t = this.ext_torque[i];
+                    // Without external loads: `+ 0`, the same bits as adding a stored zero.
+                    let (mut f, mut t) = if ext {
+                        (g * this.mass[i] + this.ext_force[i], this.ext_torque[i])
+                    } else {
+                        (g * this.mass[i] + V3::ZERO, V3::ZERO)
+                    };
                     for k in lists.pair_start[i]..lists.pair_start[i + 1] {
                         let o = &s.pair_out[k as usize];
                         f += o.f;
