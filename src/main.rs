@@ -331,7 +331,7 @@ fn cmd_check(a: &Args) -> Result<(), tsubu::Error> {
             println!(
                 "superquadric   {}: {} bodies, half axes {:e} × {:e} × {:e} m, n1 {n1}, n2 {n2}, volume {:e} m³, bounding radius {:e} m",
                 q.name,
-                per(k),
+                per(scene.clumps.len() + k),
                 h.x,
                 h.y,
                 h.z,

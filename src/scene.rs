@@ -856,8 +856,8 @@ pub struct Scene {
     pub inserts: Vec<InsertSpec>,
     /// Clump templates (`[[clump]]`, file order).
     pub clumps: Vec<ClumpSpecScene>,
-    /// Superquadric shapes (`[[superquadric]]`, file order); an insert's `clump` index then
-    /// refers to these (a scene has clumps or superquadrics, not both).
+    /// Superquadric shapes (`[[superquadric]]`, file order); an insert's `clump` index counts
+    /// the `[[clump]]` templates first, then these (the world's template order).
     pub superquadrics: Vec<SuperquadricSpecScene>,
     /// `[superquadric_solver]` (defaults: `SqParams::default()`).
     pub sq_params: SqParams,
@@ -967,24 +967,30 @@ impl Scene {
             w.add_mesh(mesh, ms.material, ms.motion)
                 .map_err(|e| self.build_err(&format!("mesh[{k}]"), ms.line, e.to_string()))?;
         }
-        let bodies: u64 = self
-            .inserts
-            .iter()
-            .filter_map(|i| match (i.clump, i.kind) {
-                (Some(_), InsertKind::Random { count, .. }) => Some(count as u64),
-                _ => None,
-            })
-            .sum();
+        // Bodies per kind: an insert's template index counts the clumps first, then the
+        // superquadric shapes (the world's template order).
+        let nc = self.clumps.len() as u32;
+        let bodies = |sq: bool| -> u32 {
+            let n: u64 = self
+                .inserts
+                .iter()
+                .filter_map(|i| match (i.clump, i.kind) {
+                    (Some((t, _)), InsertKind::Random { count, .. }) if (t >= nc) == sq => {
+                        Some(count as u64)
+                    }
+                    _ => None,
+                })
+                .sum();
+            n.clamp(1, self.config.capacity.particles as u64) as u32
+        };
         if !self.clumps.is_empty() {
             let t: Vec<ClumpTemplate> = self.clumps.iter().map(|c| c.template.clone()).collect();
-            let nb = bodies.clamp(1, self.config.capacity.particles as u64) as u32;
-            w.enable_clumps(&t, nb)
+            w.enable_clumps(&t, bodies(false))
                 .map_err(|e| self.build_err("clump", None, e.to_string()))?;
         }
         if !self.superquadrics.is_empty() {
             let t: Vec<Superquadric> = self.superquadrics.iter().map(|c| c.shape).collect();
-            let nb = bodies.clamp(1, self.config.capacity.particles as u64) as u32;
-            w.enable_superquadrics(&t, nb, self.sq_params)
+            w.enable_superquadrics(&t, bodies(true), self.sq_params)
                 .map_err(|e| self.build_err("superquadric", None, e.to_string()))?;
         }
         for ins in &self.inserts {
@@ -1742,13 +1748,6 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 "must be a unique non-empty name of letters, digits, `_`, `-` and `.`",
             ));
         }
-        if !clumps.is_empty() {
-            return Err(cx.err(
-                &key,
-                Some(c.span()),
-                "a scene has [[clump]] or [[superquadric]] bodies, not both (not supported yet)",
-            ));
-        }
         let ax = cx.vec3(&kp("half_axes"), &d.half_axes)?;
         let ex = |k: &str, v: &Option<S<f64>>| -> Result<f64, SceneError> {
             match v {
@@ -1969,7 +1968,8 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                     }
                 }
             }
-            None => sq_radius.map(|(t, _)| (t, 1)),
+            // The world's template index: the shapes' templates follow the clumps'.
+            None => sq_radius.map(|(t, _)| (t + clumps.len() as u32, 1)),
         };
         // Sizes.
         let sizes = match (&d.radius, &d.sizes) {

@@ -60,8 +60,38 @@ fn bad_superquadric_scenes_are_refused_with_the_key() {
          [[superquadric]]\nname = \"ellipsoid\"",
     ));
     assert!(e.contains("rect wall"), "{e}");
+    // A clump may not take a superquadric's name.
     let e = err(&format!(
-        "{BASE}\n[[clump]]\nname = \"b\"\nsix_sphere = {{ diameter = 0.001, beta = 0.3 }}\n"
+        "{BASE}\n[[clump]]\nname = \"box\"\nsix_sphere = {{ diameter = 0.001, beta = 0.3 }}\n"
     ));
-    assert!(e.contains("not both"), "{e}");
+    assert!(e.contains("unique"), "{e}");
+}
+
+const MIXED: &str = include_str!("../scenes/mixed_pour.toml");
+
+/// Clumps and superquadrics in one scene: the clump templates come first, the shapes after
+/// them; each insert places its own kind; the run repeats bit for bit and the bodies settle
+/// in contact with each other.
+#[test]
+fn mixed_clump_and_superquadric_scene_builds_runs_and_repeats() {
+    let s = Scene::parse(MIXED, "mixed.toml", "mixed").unwrap();
+    assert_eq!((s.clumps.len(), s.superquadrics.len()), (1, 1));
+    let mut w = s.build().unwrap();
+    assert_eq!(w.clump_count(), 60);
+    assert_eq!(w.len(), 30 * 6 + 30);
+    let shapes = w.particle_shapes();
+    assert_eq!(shapes.iter().filter(|&&x| x == 0).count(), 30);
+    let tmpl = w.clump_template_of();
+    assert_eq!(tmpl.iter().filter(|&&t| t == 0).count(), 30);
+    assert_eq!(tmpl.iter().filter(|&&t| t == 1).count(), 30);
+    w.run(60_000).unwrap();
+    let mut w2 = s.build().unwrap();
+    w2.run(60_000).unwrap();
+    assert_eq!(w.state_hash(), w2.state_hash());
+    assert!(
+        w.contact_count() > 30,
+        "a heap: {} contacts",
+        w.contact_count()
+    );
+    assert_eq!(w.sq_not_converged(), (0, 0));
 }

@@ -1015,3 +1015,138 @@ fn cylinder_end_edge_pushes_a_straddling_body_off_the_rim() {
     assert_eq!(w2.wall_contact_count(), 1);
     assert!(w2.forces()[0].x < 0.0);
 }
+
+/// Multisphere clumps and superquadrics in one world (clumps enabled first): a six-sphere
+/// clump (β = 0.4) thrown with spin at a spinning ellipsoid, gravity off. They collide
+/// through the superquadric list (a clump member meets the ellipsoid as a sphere does);
+/// linear and angular momentum are conserved to rounding; the run repeats bit for bit, for 1
+/// and 2 threads and through a checkpoint; the other order of enabling and a shape index
+/// beyond the registered shapes are refused.
+#[test]
+fn clumps_and_superquadrics_share_a_world() {
+    use tsubu_core::shape::clump::{ClumpTemplate, DEFAULT_QUADRATURE_N};
+    let d = 2e-3;
+    let t = ClumpTemplate::six_sphere(d, 0.4, DEFAULT_QUADRATURE_N).unwrap();
+    let s = Superquadric::new(2e-3, 1.2e-3, 1e-3, 2.0, 3.0).unwrap();
+    let build = || {
+        let rb = s.bounding_radius();
+        let mut cfg = WorldConfig::new(
+            1e-6,
+            V3::new(-0.05, -0.05, -0.05),
+            V3::new(0.05, 0.05, 0.05),
+            rb,
+            16,
+        );
+        cfg.gravity = V3::ZERO;
+        cfg.skin = 0.2 * rb;
+        cfg.default_pair = PairProps {
+            restitution: 0.5,
+            friction: 0.4,
+            ..PairProps::default()
+        };
+        let mut w = World::new(cfg).unwrap();
+        w.add_material(Material::new(E, NU, RHO)).unwrap();
+        w.enable_clumps(std::slice::from_ref(&t), 2).unwrap();
+        w.enable_superquadrics(&[s], 2, SqParams::default())
+            .unwrap();
+        let c = w
+            .add_clump(ClumpSpec {
+                velocity: V3::new(0.3, 0.01, 0.0),
+                omega: V3::new(0.0, 8.0, -3.0),
+                ..ClumpSpec::at(0, V3::new(-3.6e-3, 0.3e-3, 0.1e-3), Quat::IDENTITY, 0)
+            })
+            .unwrap();
+        let q = Quat {
+            w: 0.7,
+            x: -0.4,
+            y: 0.1,
+            z: 0.5,
+        };
+        w.add_superquadric(SqSpec {
+            velocity: V3::new(-0.1, 0.0, 0.01),
+            omega: V3::new(-10.0, 0.0, 3.0),
+            ..SqSpec::at(0, V3::new(1.6e-3, 0.0, 0.0), q, 0)
+        })
+        .unwrap();
+        assert_eq!((c, w.clump_count(), w.len()), (0, 2, 7));
+        w
+    };
+    let mut w = build();
+    let shapes = w.particle_shapes();
+    assert_eq!(shapes.iter().filter(|&&k| k == NO_SHAPE).count(), 6);
+    assert_eq!(shapes.iter().filter(|&&k| k == 0).count(), 1);
+    let (p0, l0) = momenta(&w);
+    let mut touched = 0;
+    let mut mid = None;
+    for k in 0..12_000 {
+        w.step().unwrap();
+        if w.contact_count() > 0 {
+            touched += 1;
+            if mid.is_none() && touched == 50 {
+                mid = Some((k, tsubu::checkpoint::to_string(&w).unwrap()));
+            }
+        }
+    }
+    let (p1, l1) = momenta(&w);
+    let pscale = 0.3 * w.clump_masses()[0];
+    let lscale = pscale * 3.6e-3;
+    println!(
+        "clump + ellipsoid: {touched} contact steps, dp/p {:.2e}, dL/L {:.2e}, velocities {:?}",
+        (p1 - p0).norm() / pscale,
+        (l1 - l0).norm() / lscale,
+        w.clump_velocities()
+    );
+    assert!(touched > 20, "the bodies must collide ({touched} steps)");
+    assert_eq!(w.contact_count(), 0, "they separate again");
+    assert!(
+        (p1 - p0).norm() < 1e-12 * pscale,
+        "momentum {p0:?} -> {p1:?}"
+    );
+    assert!(
+        (l1 - l0).norm() < 1e-10 * lscale,
+        "angular momentum {l0:?} -> {l1:?}"
+    );
+    let v = w.clump_velocities();
+    assert!(v[0].x < v[1].x, "rebound {v:?}");
+    assert_eq!(w.sq_not_converged(), (0, 0));
+    // Bits: run to run, 1 and 2 threads, through a checkpoint taken during the contact.
+    let golden = w.state_hash();
+    let run = || {
+        let mut w = build();
+        w.run(12_000).unwrap();
+        w.state_hash()
+    };
+    assert_eq!(run(), golden);
+    #[cfg(feature = "rayon")]
+    for nt in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(nt)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(run), golden, "{nt} threads");
+    }
+    let (k, text) = mid.unwrap();
+    let mut r = tsubu::checkpoint::from_str(&text).unwrap();
+    r.run(12_000 - 1 - k as u64).unwrap();
+    assert_eq!(r.state_hash(), golden, "restored mid-contact");
+    // Refused: clumps after superquadrics; a shape index beyond the shapes.
+    let mut w = build();
+    let e = w.enable_clumps(std::slice::from_ref(&t), 1).unwrap_err();
+    assert!(matches!(e, Error::Unsupported { .. }), "{e}");
+    assert!(w
+        .add_superquadric(SqSpec::at(1, V3::new(0.0, 0.01, 0.0), Quat::IDENTITY, 0))
+        .is_err());
+    let mut solo = World::new(WorldConfig::new(
+        1e-6,
+        V3::new(-0.05, -0.05, -0.05),
+        V3::new(0.05, 0.05, 0.05),
+        s.bounding_radius(),
+        16,
+    ))
+    .unwrap();
+    solo.add_material(Material::new(E, NU, RHO)).unwrap();
+    solo.enable_superquadrics(&[s], 2, SqParams::default())
+        .unwrap();
+    let e = solo.enable_clumps(std::slice::from_ref(&t), 1).unwrap_err();
+    assert!(e.to_string().contains("before the superquadric"), "{e}");
+}

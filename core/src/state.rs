@@ -485,7 +485,7 @@ impl World {
             .validate(&self.id, nm, cap.particles as usize, cfg.max_radius)
             .map_err(corrupt)?;
         self.sqs
-            .validate(n, self.walls.len(), stride)
+            .validate(n, self.walls.len(), stride, self.clumps.templates.len())
             .map_err(corrupt)?;
         // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
         self.materials = fresh.materials;

@@ -365,7 +365,8 @@ impl World {
     pub fn enable_clumps(&mut self, templates: &[ClumpTemplate], max_bodies: u32) -> Result<()> {
         if self.clumps.on() {
             return Err(Error::Unsupported {
-                what: "enabling clumps twice (templates are registered once per world)",
+                what: "enabling clumps twice, or after enable_superquadrics (register the \
+                       clump templates once, before the superquadric shapes)",
             });
         }
         if templates.is_empty() {
@@ -528,10 +529,11 @@ impl World {
         c.torque.push(V3::ZERO);
         let id = &self.id;
         self.clumps.reindex(id);
-        if self.sqs.on() {
-            // A superquadric world: every template is a shape (core/src/world_sq.rs).
+        if self.sqs.on() && s.template >= self.sqs.template0 {
+            // A superquadric body (core/src/world_sq.rs): the templates from `template0` on
+            // are the shapes, each with one member.
             let i = self.len() - 1;
-            self.sqs.shape_of[i] = s.template;
+            self.sqs.shape_of[i] = s.template - self.sqs.template0;
         }
         Ok(b)
     }

@@ -130,6 +130,11 @@ impl SqLists {
 pub(crate) struct Sqs {
     pub(crate) shapes: Vec<Superquadric>,
     pub(crate) params: SqParams,
+    /// Clump template index of shape 0: the shapes' templates follow the multisphere
+    /// templates registered before ([`World::enable_clumps`]); 0 in a world of superquadrics
+    /// only.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) template0: u32,
     /// Per particle (storage order): its shape or [`NO_SHAPE`]. Empty when off.
     pub(crate) shape_of: Vec<u32>,
     pub(crate) lists: SqLists,
@@ -195,6 +200,9 @@ impl Sqs {
             h.f64(n1);
             h.f64(n2);
         }
+        if self.template0 > 0 {
+            h.u32(self.template0);
+        }
         h.f64(self.params.tol);
         h.u32(self.params.max_iter);
         h.f64(self.params.radius_cap);
@@ -228,6 +236,7 @@ impl Sqs {
         n: usize,
         walls: usize,
         stride: usize,
+        templates: usize,
     ) -> core::result::Result<(), &'static str> {
         if !self.on() {
             return if self.shape_of.is_empty() && self.lists.a.is_empty() {
@@ -239,6 +248,9 @@ impl Sqs {
         let l = &self.lists;
         let hs = stride + WARM_LEN;
         let ns = self.shapes.len() as u32;
+        if self.template0 as usize + self.shapes.len() != templates {
+            return Err("checkpoint superquadrics (shape templates)");
+        }
         if self.shape_of.len() != n
             || self.shape_of.iter().any(|&s| s != NO_SHAPE && s >= ns)
             || l.start.len() != n + 1
@@ -287,19 +299,22 @@ struct Hit {
 impl World {
     /// Switch superquadric particles on: register the shapes and reserve room for `max_bodies`
     /// of them; `params` is the narrow-phase speed/accuracy knob. Once per world, before any
-    /// superquadric is added. Refused: no shape, a bounding radius above `max_radius`, clumps
-    /// already on (not combined yet), mesh walls, rect walls (also added later),
-    /// Hertz with [`CurvatureRadius::Skip`].
+    /// superquadric is added. With multisphere clumps in the same world, call
+    /// [`World::enable_clumps`] first: the shapes' templates are appended to the clump
+    /// templates, `max_bodies` to the body capacity, and the two kinds of body share the body
+    /// arrays (a superquadric body is a one-member body) and collide with each other (a clump
+    /// member meets a superquadric as a sphere does). Refused: no shape, a bounding radius
+    /// above `max_radius`, superquadrics already on, body capacity above the particle capacity,
+    /// mesh walls, rect walls (also added later), Hertz with [`CurvatureRadius::Skip`].
     pub fn enable_superquadrics(
         &mut self,
         shapes: &[Superquadric],
         max_bodies: u32,
         params: SqParams,
     ) -> Result<()> {
-        if self.sqs.on() || self.clumps.on() {
+        if self.sqs.on() {
             return Err(Error::Unsupported {
-                what: "enable_superquadrics twice or together with clumps (one body kind per \
-                       world for now)",
+                what: "enable_superquadrics twice (shapes are registered once per world)",
             });
         }
         if shapes.is_empty() {
@@ -347,11 +362,40 @@ impl World {
                 method: MassMethod::Exact,
             });
         }
-        self.enable_clumps(&templates, max_bodies)?;
+        let template0 = if self.clumps.on() {
+            // After multisphere clumps: append the shapes' templates and the body capacity.
+            let cap = self.clumps.capacity as u64 + max_bodies as u64;
+            if max_bodies == 0 || cap > self.cfg.capacity.particles as u64 {
+                return Err(Error::InvalidParameter {
+                    what: "superquadric capacity (max_bodies; with clumps, their sum)",
+                    value: max_bodies as f64,
+                    valid: "1 ..= the particle capacity less the clump capacity",
+                });
+            }
+            for t in &templates {
+                if t.bounding_radius > self.cfg.max_radius {
+                    return Err(Error::InvalidParameter {
+                        what: "superquadric bounding radius (must be <= the world's max_radius)",
+                        value: t.bounding_radius,
+                        valid: "<= max_radius set at creation",
+                    });
+                }
+            }
+            let t0 = self.clumps.templates.len() as u32;
+            self.clumps.templates.extend(templates);
+            self.clumps.capacity = cap as u32;
+            let np = self.cfg.capacity.particles as usize;
+            self.clumps.reserve(np, cap as usize);
+            t0
+        } else {
+            self.enable_clumps(&templates, max_bodies)?;
+            0
+        };
         let c = self.cfg.capacity;
         let mut s = Sqs {
             shapes: shapes.to_vec(),
             params,
+            template0,
             ..Default::default()
         };
         s.reserve(
@@ -377,9 +421,16 @@ impl World {
                 what: "add_superquadric before enable_superquadrics (register the shapes first)",
             });
         }
+        if s.shape as usize >= self.sqs.shapes.len() {
+            return Err(Error::InvalidParameter {
+                what: "superquadric shape index",
+                value: s.shape as f64,
+                valid: "< number of shapes given to enable_superquadrics",
+            });
+        }
         let id = self.next_id;
         self.add_clump(ClumpSpec {
-            template: s.shape,
+            template: s.shape + self.sqs.template0,
             position: s.position,
             orientation: s.orientation,
             velocity: s.velocity,
