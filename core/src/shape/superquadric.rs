@@ -727,7 +727,13 @@ impl Superquadric {
 
     fn compute_bounding_radius(&self) -> f64 {
         let ab = math::max(self.a, self.b);
-        let aa = ab * ab * math::pow(2.0, 1.0 - 2.0 / self.n2);
+        // 2^(1 − 2/n2) is exactly 1 for n2 = 2 (spheres, ellipsoids): no `pow` (a sphere
+        // partner's shape is built for every superquadric solve against it).
+        let aa = if self.n2 == 2.0 {
+            ab * ab
+        } else {
+            ab * ab * math::pow(2.0, 1.0 - 2.0 / self.n2)
+        };
         let cc = self.c * self.c;
         let r2 = if self.n1 == 2.0 {
             math::max(aa, cc)
