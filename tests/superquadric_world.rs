@@ -457,6 +457,19 @@ fn body(swap: bool, k: usize) -> usize {
     }
 }
 
+/// Linear and angular momentum kept: to 1e-12 of `pscale`, 1e-10 of `lscale`.
+fn momenta_kept(before: (V3, V3), after: (V3, V3), pscale: f64, lscale: f64) {
+    let ((p0, l0), (p1, l1)) = (before, after);
+    assert!(
+        (p1 - p0).norm() < 1e-12 * pscale,
+        "momentum {p0:?} -> {p1:?}"
+    );
+    assert!(
+        (l1 - l0).norm() < 1e-10 * lscale,
+        "angular momentum {l0:?} -> {l1:?}"
+    );
+}
+
 fn momenta(w: &World) -> (V3, V3) {
     let mut p = V3::ZERO;
     let mut l = V3::ZERO;
@@ -500,14 +513,7 @@ fn pair_forces_are_equal_and_opposite_and_momentum_is_conserved() {
         max_asym <= 1e-12 * max_f,
         "F_a + F_b = {max_asym} (|F| {max_f})"
     );
-    assert!(
-        (p1 - p0).norm() < 1e-12 * pscale,
-        "momentum {p0:?} -> {p1:?}"
-    );
-    assert!(
-        (l1 - l0).norm() < 1e-10 * lscale,
-        "angular momentum {l0:?} -> {l1:?}"
-    );
+    momenta_kept((p0, l0), (p1, l1), pscale, lscale);
     // They separated again.
     let v = w.clump_velocities();
     assert!(v[0].x < v[1].x, "rebound {v:?}");
@@ -1098,14 +1104,7 @@ fn clumps_and_superquadrics_share_a_world() {
     );
     assert!(touched > 20, "the bodies must collide ({touched} steps)");
     assert_eq!(w.contact_count(), 0, "they separate again");
-    assert!(
-        (p1 - p0).norm() < 1e-12 * pscale,
-        "momentum {p0:?} -> {p1:?}"
-    );
-    assert!(
-        (l1 - l0).norm() < 1e-10 * lscale,
-        "angular momentum {l0:?} -> {l1:?}"
-    );
+    momenta_kept((p0, l0), (p1, l1), pscale, lscale);
     let v = w.clump_velocities();
     assert!(v[0].x < v[1].x, "rebound {v:?}");
     assert_eq!(w.sq_not_converged(), (0, 0));
