@@ -1767,7 +1767,7 @@ fn min_1d(
 
 /// Superquadric against a circle edge — the rim of a disk or an end of a finite cylinder:
 /// centre `cc`, unit `axis` normal to the circle's plane, `radius`. Two 1-D searches
-/// ([`RIM_SAMPLES`] samples, then golden section to `√tol` relative, enough for values
+/// (`RIM_SAMPLES` = 24 samples, then golden section to `√tol` relative, enough for values
 /// accurate to `tol` at a minimum):
 /// 1. the edge point `q` deepest inside the body (smallest gauge Φ) on the arc inside the
 ///    bounding sphere; `None` if Φ(q) ≥ 1 (the edge misses the body);
