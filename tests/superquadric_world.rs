@@ -1128,13 +1128,21 @@ fn clumps_and_superquadrics_share_a_world() {
     let mut r = tsubu::checkpoint::from_str(&text).unwrap();
     r.run(12_000 - 1 - k as u64).unwrap();
     assert_eq!(r.state_hash(), golden, "restored mid-contact");
-    // Refused: clumps after superquadrics; a shape index beyond the shapes.
+    // Refused: a shape index beyond the shapes (the template index would be valid: the clump
+    // template comes first, so shape 0 is template 1 and "shape 1" would name nothing).
     let mut w = build();
-    let e = w.enable_clumps(std::slice::from_ref(&t), 1).unwrap_err();
-    assert!(matches!(e, Error::Unsupported { .. }), "{e}");
-    assert!(w
+    let e = w
         .add_superquadric(SqSpec::at(1, V3::new(0.0, 0.01, 0.0), Quat::IDENTITY, 0))
-        .is_err());
+        .unwrap_err();
+    assert!(e.to_string().contains("superquadric shape index"), "{e}");
+    // Shape 0 is the ellipsoid (template 1), not the clump template.
+    let id = w
+        .add_superquadric(SqSpec::at(0, V3::new(0.0, 0.01, 0.0), Quat::IDENTITY, 0))
+        .unwrap();
+    let i = w.index_of(id).unwrap();
+    assert_eq!(w.particle_shapes()[i], 0);
+    assert_eq!(*w.clump_template_of().last().unwrap(), 1);
+    // Refused: clumps after superquadrics.
     let mut solo = World::new(WorldConfig::new(
         1e-6,
         V3::new(-0.05, -0.05, -0.05),
@@ -1148,4 +1156,78 @@ fn clumps_and_superquadrics_share_a_world() {
         .unwrap();
     let e = solo.enable_clumps(std::slice::from_ref(&t), 1).unwrap_err();
     assert!(e.to_string().contains("before the superquadric"), "{e}");
+}
+
+/// A single body against one rigid wall, gravity off; returns the force after one step.
+fn one_step_against(shape: Superquadric, wall: WallShape, x: V3, q: Quat) -> (u64, V3) {
+    let rb = shape.bounding_radius();
+    let mut cfg = WorldConfig::new(
+        1e-7,
+        V3::new(-0.05, -0.05, -0.05),
+        V3::new(0.05, 0.05, 0.05),
+        rb,
+        2,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.skin = 0.2 * rb;
+    let mut w = World::new(cfg).unwrap();
+    w.add_material(Material::new(E, NU, RHO)).unwrap();
+    let rigid = w.add_material(Material::rigid()).unwrap();
+    w.add_wall(Wall {
+        shape: wall,
+        material: rigid,
+        motion: WallMotion::default(),
+    })
+    .unwrap();
+    w.enable_superquadrics(&[shape], 2, SqParams::default())
+        .unwrap();
+    w.add_superquadric(SqSpec::at(0, x, q, 0)).unwrap();
+    w.step().unwrap();
+    (w.wall_contact_count(), w.forces()[0])
+}
+
+/// Finite walls decide by where the body meets them, not by where its centre is (review of
+/// the edge contacts): a needle leaning on a disk with its centre past the rim is held by the
+/// face (its deepest point is over the disk); a rod whose centre is below a cylinder's end and
+/// which leans on the shell from outside is pushed out by the side; a rod that reaches into
+/// the shell's height range through the open end (it crosses the radius below the end)
+/// touches nothing.
+#[test]
+fn finite_walls_act_where_the_body_meets_them() {
+    let tilt = |deg: f64| Quat::from_axis_angle(V3::Y, -deg.to_radians());
+    // Needle, half axes 0.3 × 0.3 × 3 mm, long axis (−0.866, 0, −0.5): its lower tip dips
+    // 0.7 mm below the face of a 2 mm disk, 0.03 mm from the disk's axis.
+    let needle = Superquadric::new(0.3e-3, 0.3e-3, 3e-3, 2.0, 2.0).unwrap();
+    let disk = WallShape::Disk {
+        center: V3::ZERO,
+        normal: V3::Z,
+        radius: 2e-3,
+    };
+    let q = Quat::from_axis_angle(V3::Y, -(180.0f64 - 60.0).to_radians());
+    let tip = V3::new(2.5e-3, 0.0, 0.8e-3) + q.rotate(V3::new(0.0, 0.0, 3e-3));
+    assert!(tip.z < 0.0 && tip.x.abs() < 0.2e-3, "tip {tip:?}");
+    let (n, f) = one_step_against(needle, disk, V3::new(2.5e-3, 0.0, 0.8e-3), q);
+    assert_eq!(n, 1, "the face holds the needle");
+    assert!(f.z > 0.0 && f.z > 10.0 * f.x.abs(), "{f:?}");
+    // Cylinder wall, radius 20 mm, length 30 mm; rod 0.3 × 0.3 × 4 mm.
+    let r = 0.02;
+    let cyl = WallShape::Cylinder {
+        base: V3::ZERO,
+        axis: V3::Z,
+        radius: r,
+        length: 0.03,
+    };
+    let rod = Superquadric::new(0.3e-3, 0.3e-3, 4e-3, 2.0, 2.0).unwrap();
+    // Centre 1 mm outside and 1 mm below the end, axis 30° from z towards −x: the upper half
+    // crosses the radius 0.7 mm above the end (through the shell); the rim is 0.37 mm from the
+    // axis, beyond the half-width.
+    let (n, f) = one_step_against(rod, cyl, V3::new(r + 1e-3, 0.0, -1e-3), tilt(30.0));
+    assert_eq!(n, 1, "the side pushes the rod out");
+    assert!(f.x > 0.0, "{f:?}");
+    // Centre 0.5 mm outside and 2 mm below the end, axis (−0.6, 0, 0.8): it crosses the
+    // radius 1.3 mm below the end and passes 1 mm inside the rim — in through the open end.
+    let q = tilt(36.869_897_645_844_02);
+    assert!((q.rotate(V3::Z) - V3::new(-0.6, 0.0, 0.8)).norm() < 1e-12);
+    let (n, f) = one_step_against(rod, cyl, V3::new(r + 0.5e-3, 0.0, -2e-3), q);
+    assert_eq!((n, f), (0, V3::ZERO), "nothing to touch in the open end");
 }

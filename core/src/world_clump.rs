@@ -265,7 +265,11 @@ impl Clumps {
         if self.body.len() != id.len() {
             return Err("checkpoint clump tags (length differs from the particles)");
         }
-        if nb > self.capacity as usize || particles < id.len() {
+        // The body capacity: up to the particle capacity per kind (clumps, superquadrics).
+        if nb > self.capacity as usize
+            || particles < id.len()
+            || self.capacity as usize > 2 * particles
+        {
             return Err("checkpoint clumps (over capacity)");
         }
         let lens = [

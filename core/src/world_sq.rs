@@ -304,7 +304,8 @@ impl World {
     /// templates, `max_bodies` to the body capacity, and the two kinds of body share the body
     /// arrays (a superquadric body is a one-member body) and collide with each other (a clump
     /// member meets a superquadric as a sphere does). Refused: no shape, a bounding radius
-    /// above `max_radius`, superquadrics already on, body capacity above the particle capacity,
+    /// above `max_radius`, superquadrics already on, `max_bodies` 0 or above the particle
+    /// capacity,
     /// mesh walls, rect walls (also added later), Hertz with [`CurvatureRadius::Skip`].
     pub fn enable_superquadrics(
         &mut self,
@@ -364,12 +365,14 @@ impl World {
         }
         let template0 = if self.clumps.on() {
             // After multisphere clumps: append the shapes' templates and the body capacity.
+            // Each kind up to the particle capacity (a body has at least one particle, so
+            // the particle capacity bounds what is used; the sum only sizes the reservation).
             let cap = self.clumps.capacity as u64 + max_bodies as u64;
-            if max_bodies == 0 || cap > self.cfg.capacity.particles as u64 {
+            if max_bodies == 0 || max_bodies > self.cfg.capacity.particles {
                 return Err(Error::InvalidParameter {
-                    what: "superquadric capacity (max_bodies; with clumps, their sum)",
+                    what: "superquadric capacity (max_bodies)",
                     value: max_bodies as f64,
-                    valid: "1 ..= the particle capacity less the clump capacity",
+                    valid: "1 ..= the particle capacity",
                 });
             }
             for t in &templates {
@@ -683,10 +686,11 @@ impl World {
 
     /// Narrow phase of superquadric `p` against wall `w` displaced by `off`: (converged,
     /// contact). An unconverged cylinder solve gives its fallback contact (deepest iterate).
-    /// Finite walls: a disk's face acts while the centre projects inside the disk, its rim
-    /// beyond; a cylinder's side acts while the centre and the contact point are within its
-    /// length, else the edge circle of the nearer end ([`sq_circle`]; one end only, so a
-    /// cylinder shorter than a body is not modelled).
+    /// Finite walls: a disk's face acts where the particle's deepest point projects inside
+    /// the disk, its rim otherwise; a cylinder's side acts where the contact point is within
+    /// its length (for a centre beyond an end: only if the edge circle of the nearer end does
+    /// not touch and the body reaches the shell through the shell), else that edge circle
+    /// ([`sq_circle`]; one end only, so a cylinder shorter than a body is not modelled).
     fn sq_wall_solve(
         &self,
         p: usize,
@@ -709,53 +713,78 @@ impl World {
                 let base = base + off;
                 let d = self.pos[p] - base;
                 let h = d.dot(axis);
-                // The side, while the centre is within the cylinder's length and the deepest
-                // point found is too (a body whose centre is beyond an end would otherwise
-                // switch sides and meet the shell with a deep overlap).
-                let mut converged = true;
-                if (0.0..=length).contains(&h) {
-                    let rho = (d - axis * h).norm();
-                    let side = if rho < radius {
-                        CylinderSide::Inside
-                    } else {
-                        CylinderSide::Outside
-                    };
-                    let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
-                    converged = o.converged;
-                    let c = o.contact.filter(|c| {
-                        let s = (c.point - base).dot(axis);
-                        (0.0..=length).contains(&s)
-                    });
-                    if c.is_some() {
-                        return (converged, c);
-                    }
-                }
-                // Otherwise the edge circle of the nearer end: a body straddling the rim (e.g.
-                // flowing out under a lifted cylinder) is pushed off the edge, as a sphere is;
-                // without it such a body could move round the edge into the shell.
+                let rc = d - axis * h;
+                let side = if rc.norm() < radius {
+                    CylinderSide::Inside
+                } else {
+                    CylinderSide::Outside
+                };
+                let in_length = |c: &SqWallContact| {
+                    let s = (c.point - base).dot(axis);
+                    (0.0..=length).contains(&s)
+                };
                 let end = if h < 0.5 * length {
                     base
                 } else {
                     base + axis * length
                 };
-                (converged, sq_circle(&sh, &pose, end, axis, radius, params))
+                if (0.0..=length).contains(&h) {
+                    // The side, where the contact point is within the length; else the edge
+                    // circle of the nearer end (a body straddling the rim — e.g. flowing out
+                    // under a lifted cylinder — is pushed off the edge, as a sphere is).
+                    let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
+                    if let Some(c) = o.contact.filter(in_length) {
+                        return (o.converged, Some(c));
+                    }
+                    return (true, sq_circle(&sh, &pose, end, axis, radius, params));
+                }
+                // Centre beyond an end: the edge first; else the side, but only where the body
+                // reaches the shell through the shell — the segment from the centre to the
+                // deepest point crosses the radius within the length. A body that reaches
+                // into the shell's height range through the open end crosses the radius
+                // beyond the end and meets no shell (the side solve would see it on the wrong
+                // side, with a deep overlap).
+                if let Some(c) = sq_circle(&sh, &pose, end, axis, radius, params) {
+                    return (true, Some(c));
+                }
+                let o = sq_cylinder(&sh, &pose, base, axis, radius, side, params);
+                let through_shell = |c: &SqWallContact| {
+                    let ds = c.point_particle - base;
+                    let hs = ds.dot(axis);
+                    let dr = (ds - axis * hs) - rc;
+                    // |rc + t dr| = radius, t in [0, 1] (the ends are on opposite sides).
+                    let (qa, qb, qc) = (dr.norm2(), 2.0 * rc.dot(dr), rc.norm2() - radius * radius);
+                    let disc = qb * qb - 4.0 * qa * qc;
+                    if qa <= 0.0 || disc.is_nan() || disc < 0.0 {
+                        return false;
+                    }
+                    let sq = math::sqrt(disc);
+                    let (t1, t2) = ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa));
+                    let t = if (0.0..=1.0).contains(&t1) { t1 } else { t2 };
+                    (0.0..=1.0).contains(&t) && (0.0..=length).contains(&(h + t * (hs - h)))
+                };
+                match o.contact.filter(|c| in_length(c) && through_shell(c)) {
+                    Some(c) => (o.converged, Some(c)),
+                    None => (true, None),
+                }
             }
-            // The disk's face, on the side of the particle's centre, while the centre
-            // projects inside the disk; beyond that, its rim (an edge circle).
+            // The disk's face, on the side of the particle's centre, where the particle's
+            // deepest point projects inside the disk; otherwise its rim (an edge circle).
             WallShape::Disk {
                 center,
                 normal,
                 radius,
             } => {
                 let c0 = center + off;
-                let d = self.pos[p] - c0;
-                let s = d.dot(normal);
-                let inside = (d - normal * s).norm2() <= radius * radius;
+                let s = (self.pos[p] - c0).dot(normal);
                 let face = if s >= 0.0 { normal } else { -normal };
-                let c = if inside {
-                    sq_plane(&sh, &pose, c0, face, params)
-                } else {
-                    sq_circle(&sh, &pose, c0, normal, radius, params)
+                let on_face = |c: &SqWallContact| {
+                    let q = c.point_particle - c0;
+                    (q - normal * q.dot(normal)).norm2() <= radius * radius
+                };
+                let c = match sq_plane(&sh, &pose, c0, face, params) {
+                    Some(c) if on_face(&c) => Some(c),
+                    _ => sq_circle(&sh, &pose, c0, normal, radius, params),
                 };
                 (true, c)
             }

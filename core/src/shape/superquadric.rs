@@ -1777,7 +1777,8 @@ fn min_1d(
 ///    edge, and for a sphere against the circle.
 ///
 /// The contact: overlap = that gap, normal `n` (particle → edge), contact point `q + n ov/2`,
-/// Hertz radius = the particle's curvature radius at its support point in `n`.
+/// the particle's deepest point = its support point in `n`, Hertz radius = the particle's
+/// curvature radius there.
 pub fn sq_circle(
     sq: &Superquadric,
     pose: &Pose,
@@ -1842,7 +1843,7 @@ pub fn sq_circle(
         overlap: ov,
         normal,
         point: q + normal * (0.5 * ov),
-        point_particle: q + normal * ov,
+        point_particle: pose.position + rot.rotate(sb),
         radius: sq.curvature_radius(sb, p.curvature, p.radius_cap),
     })
 }
