@@ -738,33 +738,14 @@ fn superquadric_checkpoint_restores_and_continues_bit_for_bit() {
 #[test]
 fn superquadric_in_a_cylinder_container_bounces_off_the_wall() {
     let s = Superquadric::new(1e-3, 1e-3, 1.5e-3, 8.0, 2.0).unwrap();
-    let rb = s.bounding_radius();
-    let mut cfg = WorldConfig::new(
-        1e-6,
-        V3::new(-0.01, -0.01, -0.01),
-        V3::new(0.01, 0.01, 0.01),
-        rb,
-        4,
-    );
-    cfg.gravity = V3::ZERO;
-    cfg.skin = 0.2 * rb;
-    let mut w = World::new(cfg).unwrap();
-    w.add_material(Material::new(E, NU, RHO)).unwrap();
-    let rigid = w.add_material(Material::rigid()).unwrap();
     let cyl_r = 4e-3;
-    w.add_wall(Wall {
-        shape: WallShape::Cylinder {
-            base: V3::new(0.0, 0.0, -5e-3),
-            axis: V3::Z,
-            radius: cyl_r,
-            length: 1e-2,
-        },
-        material: rigid,
-        motion: WallMotion::default(),
-    })
-    .unwrap();
-    w.enable_superquadrics(&[s], 2, SqParams::default())
-        .unwrap();
+    let cyl = WallShape::Cylinder {
+        base: V3::new(0.0, 0.0, -5e-3),
+        axis: V3::Z,
+        radius: cyl_r,
+        length: 1e-2,
+    };
+    let mut w = free_world_with_wall(s, cyl, 1e-6, 0.01);
     let q = Quat {
         w: 0.95,
         x: 0.2,
@@ -1158,15 +1139,16 @@ fn clumps_and_superquadrics_share_a_world() {
     assert!(e.to_string().contains("before the superquadric"), "{e}");
 }
 
-/// A single body against one rigid wall, gravity off; returns the force after one step.
-fn one_step_against(shape: Superquadric, wall: WallShape, x: V3, q: Quat) -> (u64, V3) {
+/// A world for one superquadric shape (room for 2 bodies), gravity off, with one rigid wall
+/// (material 1; the particles' material is 0).
+fn free_world_with_wall(shape: Superquadric, wall: WallShape, dt: f64, half: f64) -> World {
     let rb = shape.bounding_radius();
     let mut cfg = WorldConfig::new(
-        1e-7,
-        V3::new(-0.05, -0.05, -0.05),
-        V3::new(0.05, 0.05, 0.05),
+        dt,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, half),
         rb,
-        2,
+        4,
     );
     cfg.gravity = V3::ZERO;
     cfg.skin = 0.2 * rb;
@@ -1181,6 +1163,12 @@ fn one_step_against(shape: Superquadric, wall: WallShape, x: V3, q: Quat) -> (u6
     .unwrap();
     w.enable_superquadrics(&[shape], 2, SqParams::default())
         .unwrap();
+    w
+}
+
+/// A single body against one rigid wall, gravity off: (wall contacts, force) after one step.
+fn one_step_against(shape: Superquadric, wall: WallShape, x: V3, q: Quat) -> (u64, V3) {
+    let mut w = free_world_with_wall(shape, wall, 1e-7, 0.05);
     w.add_superquadric(SqSpec::at(0, x, q, 0)).unwrap();
     w.step().unwrap();
     (w.wall_contact_count(), w.forces()[0])

@@ -1709,7 +1709,7 @@ impl World {
             let lists = &this.lists;
             let s = &this.scratch;
             let g = this.cfg.gravity;
-            let ext = !this.ext_force.is_empty();
+            let ext = this.ext_on();
             let part = Part {
                 p0: 0,
                 w0: 0,
