@@ -42,7 +42,7 @@ USAGE:
     tsubu check SCENE.toml
     tsubu hash SCENE.toml [--steps N] [--threads N]
     tsubu repose [--n N] [--radius R] [--betas B,B,..] [--no-spheres]
-                 [--shapes all|K,K,..] [--out DIR] [--threads N]
+                 [--shapes all|K,K,..] [--seed S] [--out DIR] [--threads N]
     tsubu help | --help | -h
     tsubu --version
 
@@ -58,7 +58,8 @@ COMMANDS:
              R D (default 8) on a disk with N particles (default 1500), lift it, measure the
              heap; with --shapes also superquadrics of the volume of a sphere of diameter D
              (seed §4.4: sq-sphere, ellipsoid, cylinder, cube, box; `all`); `--betas none`
-             runs no clumps (nor their sphere reference). Writes repose.csv, repose.md and surface_<case>.csv to DIR
+             runs no clumps (nor their sphere reference); --seed S places and turns the
+             particles from seed S (default 2026), for an ensemble of fills. Writes repose.csv, repose.md and surface_<case>.csv to DIR
              (default out/repose). Plots: python3 scripts/plot_repose.py DIR.
 
 OPTIONS:
@@ -447,6 +448,7 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
     let mut sq_kinds: Vec<repose::SqKind> = Vec::new();
     let mut out = PathBuf::from("out/repose");
     let mut threads: Option<usize> = None;
+    let mut seed: Option<u64> = None;
     let mut it = argv.iter();
     while let Some(a) = it.next() {
         let mut val = |name: &str| {
@@ -455,6 +457,13 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
                 .ok_or_else(|| format!("{name} needs a value"))
         };
         match a.as_str() {
+            "--seed" => {
+                let v = val("--seed")?;
+                seed = Some(
+                    v.parse()
+                        .map_err(|_| format!("--seed: `{v}` is not a number >= 0"))?,
+                );
+            }
             "--n" => {
                 let v = val("--n")?;
                 n = v
@@ -536,6 +545,9 @@ fn cmd_repose(argv: &[String]) -> Result<(), String> {
         for shape in shapes {
             let mut p = Params::reduced(shape, n);
             p.radius_d = radius;
+            if let Some(s) = seed {
+                p.seed = s;
+            }
             let o = repose::run(&p)?;
             eprintln!(
                 "{}: {} of {} on the disk, heap height {:.2} D, angle {:.1}° ({} points), {} steps ({} particles) in {:.1} s",

@@ -391,3 +391,39 @@ fn external_loads_are_stored_only_once_set_and_restore() {
     assert!(r.external_forces().is_empty());
     assert_eq!(r.state_hash(), zero.state_hash());
 }
+
+/// A checkpoint whose superquadric shapes disagree with the bodies' templates (a hand edit
+/// that keeps every array length and index in range) is refused: the narrow phase would use
+/// one shape while the body moves with another one's mass and inertia.
+#[test]
+fn superquadric_shapes_must_match_their_bodies() {
+    let scene =
+        Scene::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mixed_pour.toml")).unwrap();
+    let mut w = scene.build().unwrap();
+    w.run(50).unwrap();
+    let text = checkpoint::to_string(&w).unwrap();
+    let (head, body) = text.split_once('\n').unwrap();
+    let body = body.trim_end_matches('\n');
+    // Unchanged, it restores.
+    checkpoint::from_str(&retag(head, body)).unwrap();
+    let v: serde_json::Value = serde_json::from_str(body).unwrap();
+    let shape_of: Vec<u64> = v["sqs"]["shape_of"]
+        .as_array()
+        .expect("sqs.shape_of in the checkpoint")
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    let no_shape = u64::from(u32::MAX);
+    let sq = shape_of.iter().position(|&s| s != no_shape).unwrap();
+    let sphere = shape_of.iter().position(|&s| s == no_shape).unwrap();
+    // An ellipsoid marked as a sphere (a clump member), a clump member marked as an ellipsoid.
+    for (i, s) in [(sq, no_shape), (sphere, 0)] {
+        let mut t = v.clone();
+        t["sqs"]["shape_of"][i] = s.into();
+        let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
+        assert!(
+            e.to_string().contains("shape and body template differ"),
+            "{e}"
+        );
+    }
+}

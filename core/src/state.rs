@@ -487,6 +487,9 @@ impl World {
         self.sqs
             .validate(n, self.walls.len(), stride, self.clumps.templates.len())
             .map_err(corrupt)?;
+        self.sqs
+            .validate_bodies(&self.clumps.body, &self.clumps.template)
+            .map_err(corrupt)?;
         // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
         self.materials = fresh.materials;
         fn reserve<T>(v: &mut alloc::vec::Vec<T>, cap: usize) {

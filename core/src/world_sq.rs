@@ -277,6 +277,44 @@ impl Sqs {
     }
 }
 
+impl Sqs {
+    /// Check the shapes against the bodies of a deserialised state: a superquadric particle is
+    /// the one member of a body of its shape's template, and a sphere (`NO_SHAPE`) belongs to
+    /// no body or to a multisphere clump (a template below `template0`).
+    pub(crate) fn validate_bodies(
+        &self,
+        body: &[u32],
+        template: &[u32],
+    ) -> core::result::Result<(), &'static str> {
+        if !self.on() {
+            return Ok(());
+        }
+        if body.len() != self.shape_of.len() {
+            return Err("checkpoint superquadric shapes (no body per particle)");
+        }
+        for (&s, &b) in self.shape_of.iter().zip(body) {
+            let t = if b == crate::world_clump::NO_BODY {
+                None
+            } else {
+                match template.get(b as usize) {
+                    Some(&t) => Some(t),
+                    None => return Err("checkpoint superquadric shapes (body index)"),
+                }
+            };
+            let ok = match (s, t) {
+                (NO_SHAPE, None) => true,
+                (NO_SHAPE, Some(t)) => t < self.template0,
+                (s, Some(t)) => t == self.template0.saturating_add(s),
+                (_, None) => false,
+            };
+            if !ok {
+                return Err("checkpoint superquadric shapes (shape and body template differ)");
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Refuse wall kinds the superquadric narrow phase does not handle.
 pub(crate) fn check_wall_shape(shape: &WallShape) -> Result<()> {
     match shape {
