@@ -713,6 +713,10 @@ pub struct Summary {
     /// Superquadric cylinder-wall solves that did not converge.
     #[serde(default)]
     pub sq_wall_not_converged: u64,
+    /// Superquadric pair contacts moved from their last solve instead of solved
+    /// (`[superquadric_solver] reuse`; `World::sq_reused`).
+    #[serde(default)]
+    pub sq_reused: u64,
     /// Rigid-body rotation steps (clumps, superquadrics) whose Newton solve hit its cap.
     #[serde(default)]
     pub rotation_not_converged: u64,

@@ -357,6 +357,7 @@ fn run_world_here(
         list_builds: world.stats().list_builds,
         sq_not_converged: world.sq_not_converged().0,
         sq_wall_not_converged: world.sq_not_converged().1,
+        sq_reused: world.sq_reused(),
         rotation_not_converged: world.clump_rotation_not_converged(),
         contacts: world.contact_count(),
         wall_contacts: world.wall_contact_count() + world.mesh_contact_count(),

@@ -676,6 +676,8 @@ struct SqSolverDef {
     /// `gaussian` (default), `mean` or `skip`.
     curvature: Option<S<String>>,
     radius_cap: Option<S<f64>>,
+    /// Contact reuse threshold (0: off).
+    reuse: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -1796,8 +1798,14 @@ fn validate(cx: &Cx, f: SceneFile, default_name: &str) -> Result<Scene, SceneErr
                 &d.radius_cap,
                 def.radius_cap,
             )?;
-            SqParams::new(tol, it, curvature, cap)
-                .map_err(|e| cx.err("superquadric_solver", Some(sd.span()), e.to_string()))?
+            let p = SqParams::new(tol, it, curvature, cap)
+                .map_err(|e| cx.err("superquadric_solver", Some(sd.span()), e.to_string()))?;
+            match &d.reuse {
+                None => p,
+                Some(r) => p.with_reuse(*r.get_ref()).map_err(|e| {
+                    cx.err("superquadric_solver.reuse", Some(r.span()), e.to_string())
+                })?,
+            }
         }
     };
 

@@ -30,6 +30,33 @@ fn superquadric_scene_builds_runs_and_repeats() {
     assert_eq!(w.sq_not_converged(), (0, 0));
 }
 
+/// `[superquadric_solver] reuse` reaches the world (contacts are moved, the bits differ from
+/// the scene without it).
+#[test]
+fn contact_reuse_is_a_scene_parameter() {
+    let src = BASE.replace(
+        "curvature = \"gaussian\"",
+        "curvature = \"gaussian\"\nreuse = 1e-3",
+    );
+    assert_ne!(src, BASE);
+    let s = Scene::parse(&src, "sq.toml", "sq").unwrap();
+    assert_eq!(s.sq_params.reuse, 1e-3);
+    assert_eq!(
+        Scene::parse(BASE, "sq.toml", "sq").unwrap().sq_params.reuse,
+        0.0
+    );
+    let run = |s: &Scene| {
+        let mut w = s.build().unwrap();
+        w.run(40_000).unwrap();
+        (w.state_hash(), w.sq_reused())
+    };
+    let (h, n) = run(&s);
+    assert!(n > 0, "no contact moved");
+    let (h0, n0) = run(&Scene::parse(BASE, "sq.toml", "sq").unwrap());
+    assert_eq!(n0, 0);
+    assert_ne!(h, h0);
+}
+
 fn err(src: &str) -> String {
     match Scene::parse(src, "sq.toml", "sq") {
         Ok(s) => match s.build() {
@@ -48,6 +75,14 @@ fn bad_superquadric_scenes_are_refused_with_the_key() {
     assert!(e.contains("superquadric[1].n1"), "{e}");
     let e = err(&BASE.replace("curvature = \"gaussian\"", "curvature = \"flat\""));
     assert!(e.contains("superquadric_solver.curvature"), "{e}");
+    let e = err(&BASE.replace(
+        "curvature = \"gaussian\"",
+        "curvature = \"gaussian\"\nreuse = 0.5",
+    ));
+    assert!(
+        e.contains("superquadric_solver.reuse") && e.contains("0 ..= 0.1"),
+        "{e}"
+    );
     let e = err(&BASE.replace(
         "superquadric = \"box\"\ncount = 15",
         "superquadric = \"box\"\nradius = 0.001\ncount = 15",

@@ -6,7 +6,7 @@ use tsubu_core::rigid::Quat;
 use tsubu_core::rng::Rng;
 use tsubu_core::shape::superquadric::{
     beta_fn, ln_gamma, sq_circle, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide,
-    Pose, SqParams, SqStatus, Superquadric, Warm,
+    Pose, SqParams, SqReuse, SqStatus, Superquadric, Warm,
 };
 use tsubu_core::V3;
 
@@ -1281,4 +1281,168 @@ fn circle_edge_contacts() {
         &p
     )
     .is_none());
+}
+
+/// The directly built sphere is the same value as the general constructor's, for radii over
+/// many decades (its bounding radius `sqrt(r·r)` is `r` exactly); bad radii are errors.
+#[test]
+fn sphere_constructor_matches_the_general_one() {
+    let mut r = 1e-7;
+    while r < 1e3 {
+        for f in [1.0, 1.000_000_1, 1.234_567, 3.0_f64.sqrt(), 7.77] {
+            let x = r * f;
+            assert_eq!(
+                Superquadric::sphere(x).unwrap(),
+                Superquadric::new(x, x, x, 2.0, 2.0).unwrap(),
+                "r = {x:e}"
+            );
+        }
+        r *= 1.7;
+    }
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(Superquadric::sphere(bad).is_err());
+    }
+}
+
+/// Contact reuse (`SqReuse`, the World's `[superquadric_solver] reuse`): after a relative
+/// motion h (shift h L, turn h) the kept contact moved with the bodies agrees with a fresh
+/// solve within about `h δ + h² L` in the overlap and `h` in the normal; a common rigid motion
+/// of the pair changes nothing; a relative motion beyond the thresholds is refused.
+#[test]
+fn contact_reuse_is_second_order_and_refuses_large_motions() {
+    let shapes = [
+        Superquadric::new(1.0, 0.7, 0.5, 2.0, 2.0).unwrap(),
+        Superquadric::new(0.8, 0.8, 0.8, 4.0, 4.0).unwrap(),
+        Superquadric::new(0.7, 0.7, 0.7, 8.0, 8.0).unwrap(),
+        Superquadric::new(0.6, 0.6, 1.0, 2.0, 7.5).unwrap(),
+    ];
+    let p = SqParams::default();
+    let mut rng = Rng::new(41);
+    let hs = [1e-3, 1e-2];
+    let mut worst = [0.0f64; 2]; // max |Δδ| / (h² L) per h
+    let mut worst_n = [0.0f64; 2]; // max |Δn| / h per h
+    let mut cases = 0;
+    let mut growth = Vec::new(); // error at h = 1e-2 over the error at h = 1e-3, per contact
+    for a in &shapes {
+        for b in &shapes {
+            let len = 0.5 * (a.bounding_radius() + b.bounding_radius());
+            let mut k = 0;
+            while k < 40 {
+                let (pa, pb) = random_pair(a, b, &mut rng);
+                let o = sq_pair(a, &pa, b, &pb, None, &p);
+                let Some(c) = o.contact.filter(|_| o.status == SqStatus::Contact) else {
+                    continue;
+                };
+                // Overlaps of 0.2–5 % of the size (a shift of 0.1 % never separates them).
+                if c.overlap > 0.05 * len || c.overlap < 0.002 * len {
+                    continue;
+                }
+                k += 1;
+                cases += 1;
+                let r = SqReuse::new(&c, &pa, &pb);
+                // Unmoved: the solve itself (sign and frames right).
+                let m = r
+                    .moved(&pa, &pb, 1e-12, 1e-12)
+                    .expect("unmoved contact kept");
+                assert!((m.overlap - c.overlap).abs() <= 1e-12 * len, "{m:?} {c:?}");
+                assert!((m.normal - c.normal).norm() <= 1e-12);
+                assert!((m.point - c.point).norm() <= 1e-12 * len);
+                // A common rigid motion (turn about a random point, then shift) changes nothing.
+                let q = Quat::from_axis_angle(
+                    V3::new(rng.range(-1.0, 1.0), 0.3, rng.range(-1.0, 1.0)),
+                    rng.range(-3.0, 3.0),
+                );
+                let z = V3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), 0.5);
+                let shift = V3::new(0.3, -1.1, 2.0);
+                let common = |x: &Pose| {
+                    pose(
+                        z + q.rotate(x.position - z) + shift,
+                        (q * x.orientation).normalized().unwrap(),
+                    )
+                };
+                let m = r
+                    .moved(&common(&pa), &common(&pb), 1e-9 * len, 1e-9)
+                    .expect("a common rigid motion keeps the contact");
+                assert!((m.overlap - c.overlap).abs() <= 1e-11 * len);
+                assert!((m.normal - q.rotate(c.normal)).norm() <= 1e-11);
+                // A pure relative shift of B by t is refused below |t| and kept above.
+                let t = V3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                )
+                .normalized()
+                .unwrap()
+                    * (1e-3 * len);
+                let pbt = pose(pb.position + t, pb.orientation);
+                assert!(r.moved(&pa, &pbt, 0.99e-3 * len, 1.0).is_none());
+                assert!(r.moved(&pa, &pbt, 1.01e-3 * len, 1.0).is_some());
+                // A relative turn of B by `th` about an axis across the normal is refused
+                // below the turn threshold.
+                let th = 1e-3;
+                let across = c
+                    .normal
+                    .cross(V3::new(0.2, 1.0, -0.4))
+                    .normalized()
+                    .unwrap();
+                let qt = Quat::from_axis_angle(across, th);
+                let pbr = pose(pb.position, (qt * pb.orientation).normalized().unwrap());
+                assert!(r.moved(&pa, &pbr, 1.0, 0.99 * th).is_none());
+                // A small relative motion of size h (shift h L, turn h, the same direction and
+                // axis for each h): against a fresh solve.
+                let dir = V3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                )
+                .normalized()
+                .unwrap();
+                let ax = V3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                );
+                let mut err = [f64::NAN; 2];
+                for (j, &h) in hs.iter().enumerate() {
+                    let qm = Quat::from_axis_angle(ax, h);
+                    let pbm = pose(
+                        pb.position + dir * (h * len),
+                        (qm * pb.orientation).normalized().unwrap(),
+                    );
+                    let e = sq_pair(a, &pa, b, &pbm, None, &p);
+                    let Some(ce) = e.contact.filter(|_| e.status == SqStatus::Contact) else {
+                        continue;
+                    };
+                    // (None: moved apart, for the shallowest contacts at h = 1e-2.)
+                    let Some(m) = r.moved(&pa, &pbm, len, 1.0) else {
+                        continue;
+                    };
+                    err[j] = (m.overlap - ce.overlap).abs() / len;
+                    // Bound: first order with the overlap as coefficient, plus second order.
+                    worst[j] = worst[j].max(err[j] / (h * c.overlap / len + h * h));
+                    worst_n[j] = worst_n[j].max((m.normal - ce.normal).norm() / h);
+                }
+                if err[0] > 1e-13 && err[1].is_finite() {
+                    growth.push(err[1] / err[0]);
+                }
+            }
+        }
+    }
+    growth.sort_by(|x, y| x.partial_cmp(y).unwrap());
+    let q = |f: f64| growth[((growth.len() - 1) as f64 * f) as usize];
+    eprintln!(
+        "{cases} contacts; max overlap error / (h δ + h² L): {worst:?}; max normal error / h: \
+         {worst_n:?}; error growth for a tenfold motion: 10 % {:.1}, median {:.1}, 90 % {:.1}",
+        q(0.1),
+        q(0.5),
+        q(0.9)
+    );
+    // |Δδ| ≤ C (h δ + h² L) with C of order one, on every contact: the midway-point overlap
+    // is not exactly the penetration depth, so its change has a first-order part with the
+    // overlap itself as coefficient (a tenfold motion: median growth ≈ 14, not 100), and the
+    // rest is second order. An error of first order in h L (a wrong frame, a stale point)
+    // would give C ≈ L/δ ≥ 20.
+    assert!(worst[0] < 3.0 && worst[1] < 3.0, "{worst:?}");
+    // The normal is first order.
+    assert!(worst_n[0] < 20.0 && worst_n[1] < 20.0, "{worst_n:?}");
 }

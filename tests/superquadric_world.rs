@@ -548,6 +548,11 @@ fn pair_is_symmetric_under_exchange_of_a_and_b() {
 
 /// A small heap: superquadrics and spheres in a box, settling under gravity.
 fn heap(n: u32) -> World {
+    heap_with(n, SqParams::default())
+}
+
+/// [`heap`] with other solver parameters.
+fn heap_with(n: u32, params: SqParams) -> World {
     let s1 = Superquadric::new(1e-3, 0.7e-3, 0.5e-3, 2.0, 2.0).unwrap();
     let s2 = Superquadric::new(0.6e-3, 0.6e-3, 0.6e-3, 8.0, 8.0).unwrap();
     let rb = s1.bounding_radius().max(s2.bounding_radius());
@@ -571,8 +576,7 @@ fn heap(n: u32) -> World {
     let mut w = World::new(cfg).unwrap();
     w.add_material(Material::new(E, NU, RHO)).unwrap();
     add_box_walls(&mut w, half, 0, false);
-    w.enable_superquadrics(&[s1, s2], n, SqParams::default())
-        .unwrap();
+    w.enable_superquadrics(&[s1, s2], n, params).unwrap();
     let mut k = 0u32;
     let step = 2.2 * rb;
     'outer: for iz in 0..20 {
@@ -1218,4 +1222,80 @@ fn finite_walls_act_where_the_body_meets_them() {
     assert!((q.rotate(V3::Z) - V3::new(-0.6, 0.0, 0.8)).norm() < 1e-12);
     let (n, f) = one_step_against(rod, cyl, V3::new(r + 0.5e-3, 0.0, -2e-3), q);
     assert_eq!((n, f), (0, V3::ZERO), "nothing to touch in the open end");
+}
+
+/// Contact reuse (`SqParams::reuse`) in the World: the same bits run to run, for 1 and 2
+/// threads and through a checkpoint; most pair contacts of a settling heap are moved instead
+/// of solved; the heap settles (more slowly) to the heap of the solver every step.
+#[test]
+fn contact_reuse_keeps_the_bits_and_settles_the_heap() {
+    let reuse = SqParams::default().with_reuse(1e-3).unwrap();
+    let run = || {
+        let mut w = heap_with(30, reuse);
+        w.run(3000).unwrap();
+        w.state_hash()
+    };
+    let a = run();
+    assert_eq!(a, run(), "run to run");
+    #[cfg(feature = "rayon")]
+    for t in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(run), a, "{t} threads");
+    }
+    // A checkpoint (the reuse records are history) continues bit for bit.
+    let mut w = heap_with(30, reuse);
+    w.run(3000).unwrap();
+    let mut r = tsubu::checkpoint::from_str(&tsubu::checkpoint::to_string(&w).unwrap()).unwrap();
+    w.run(3000).unwrap();
+    r.run(3000).unwrap();
+    assert_eq!(r.state_hash(), w.state_hash());
+    assert_eq!(r.sq_reused(), w.sq_reused());
+    // Reuse changes the bits (the knob acts) but not the outcome.
+    let mut exact = heap(30);
+    exact.run(6000).unwrap();
+    assert_ne!(exact.state_hash(), w.state_hash());
+    assert_eq!(exact.sq_reused(), 0);
+    // Settling: the total energy never rises (beyond 1e-3 of its start).
+    let e0 = w.energy().total();
+    let mut e_prev = e0;
+    for _ in 0..8 {
+        w.run(20_000).unwrap();
+        exact.run(20_000).unwrap();
+        let e = w.energy().total();
+        assert!(
+            e <= e_prev + 1e-3 * e0.abs(),
+            "energy rose: {e_prev} -> {e}"
+        );
+        e_prev = e;
+    }
+    let vmax = |w: &World| {
+        w.clump_velocities()
+            .iter()
+            .chain(w.velocities().iter())
+            .map(|v| v.norm())
+            .fold(0.0, f64::max)
+    };
+    let zmin = w.positions().iter().map(|x| x.z).fold(f64::MAX, f64::min);
+    let (pe, pe0) = (
+        w.energy().potential_gravity,
+        exact.energy().potential_gravity,
+    );
+    println!(
+        "reuse 1e-3: {} pair contacts moved; max speed {:.2e} (exact {:.2e}); potential energy {pe:.5e} (exact {pe0:.5e}); not converged {:?}",
+        w.sq_reused(),
+        vmax(&w),
+        vmax(&exact),
+        w.sq_not_converged()
+    );
+    assert!(w.sq_reused() > 1_000_000, "{}", w.sq_reused());
+    // It settles more slowly than the exact heap (which is at 6e-5 m/s by now): the moved
+    // geometry jumps by up to `reuse × overlap` at each new solve (2e-4 m/s at this point).
+    assert!(vmax(&w) < 5e-4, "still moving");
+    // The same heap in the mean: potential energies within 2 %.
+    assert!((pe - pe0).abs() < 0.02 * pe0.abs(), "{pe} vs {pe0}");
+    assert!(zmin + 5e-3 > 0.45e-3, "a centre sank to {zmin}");
+    assert_eq!(w.sq_not_converged(), (0, 0));
 }

@@ -39,8 +39,8 @@ use crate::par;
 use crate::rigid::Quat;
 use crate::shape::clump::{ClumpTemplate, MassMethod, Sphere};
 use crate::shape::superquadric::{
-    sq_circle, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqOutcome,
-    SqParams, SqStatus, SqWallContact, Superquadric, Warm,
+    sq_circle, sq_cylinder, sq_pair, sq_plane, CurvatureRadius, CylinderSide, Pose, SqContact,
+    SqOutcome, SqParams, SqReuse, SqStatus, SqWallContact, Superquadric, Warm, SQ_REUSE_LEN,
 };
 use crate::vec3::V3;
 use crate::wall::WallShape;
@@ -52,6 +52,12 @@ pub const NO_SHAPE: u32 = u32::MAX;
 
 /// Extra history values per superquadric entry: warm start (4) and its flag.
 pub(crate) const WARM_LEN: usize = 5;
+
+/// Values of the contact-reuse record, after the warm start, in every entry's history when
+/// [`SqParams::reuse`] is on (wall entries carry it unused): flag (1 = valid), overlap, `R*`,
+/// A's surface point (A's frame, from A's centre), B's surface point (B's frame), the normal
+/// in A's frame and in B's frame.
+pub(crate) const REUSE_LEN: usize = 1 + SQ_REUSE_LEN;
 
 /// A new superquadric particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,6 +148,9 @@ pub(crate) struct Sqs {
     pub(crate) not_converged: u64,
     /// Cylinder-wall solves that did not converge.
     pub(crate) wall_not_converged: u64,
+    /// Pair contacts moved from their reuse record instead of solved ([`SqParams::reuse`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub(crate) reused: u64,
     #[cfg_attr(feature = "serde", serde(skip))]
     pub(crate) back: SqLists,
     /// Per pair / wall entry: the result of the parallel narrow phase and contact law, applied
@@ -157,6 +166,8 @@ pub(crate) struct Sqs {
 pub(crate) struct SqOut {
     /// A force to apply (contact found).
     pub(crate) hit: bool,
+    /// The contact was moved from the reuse record (no solve).
+    pub(crate) reused: bool,
     /// The overlap exceeded the allowed fraction of the (smaller) bounding radius.
     pub(crate) over: bool,
     pub(crate) delta: f64,
@@ -173,8 +184,21 @@ impl Sqs {
         !self.shapes.is_empty()
     }
 
+    /// History values per entry: the contact law's `stride`, the warm start, and the reuse
+    /// record when reuse is on.
+    #[inline(always)]
+    pub(crate) fn hstride(&self, stride: usize) -> usize {
+        stride
+            + WARM_LEN
+            + if self.params.reuse > 0.0 {
+                REUSE_LEN
+            } else {
+                0
+            }
+    }
+
     pub(crate) fn reserve(&mut self, n: usize, pairs: usize, walls: usize, stride: usize) {
-        let hs = stride + WARM_LEN;
+        let hs = self.hstride(stride);
         self.shape_of
             .reserve_exact(n.saturating_sub(self.shape_of.len()));
         self.lists.reserve(n, pairs, walls, hs);
@@ -206,6 +230,9 @@ impl Sqs {
         h.f64(self.params.tol);
         h.u32(self.params.max_iter);
         h.f64(self.params.radius_cap);
+        if self.params.reuse > 0.0 {
+            h.f64(self.params.reuse);
+        }
         for &s in &self.shape_of {
             h.u32(s);
         }
@@ -228,6 +255,9 @@ impl Sqs {
         }
         h.u64(self.not_converged);
         h.u64(self.wall_not_converged);
+        if self.params.reuse > 0.0 {
+            h.u64(self.reused);
+        }
     }
 
     /// Check a deserialised state against `n` particles and `walls` walls.
@@ -246,8 +276,11 @@ impl Sqs {
             };
         }
         let l = &self.lists;
-        let hs = stride + WARM_LEN;
+        let hs = self.hstride(stride);
         let ns = self.shapes.len() as u32;
+        if !self.params.reuse_ok() {
+            return Err("checkpoint superquadric contact reuse");
+        }
         if self.template0 as usize + self.shapes.len() != templates {
             return Err("checkpoint superquadrics (shape templates)");
         }
@@ -326,7 +359,14 @@ pub(crate) fn check_wall_shape(shape: &WallShape) -> Result<()> {
     }
 }
 
+/// A pair's geometry this step: moved from the reuse record, or solved.
+enum PairGeo {
+    Reused(Hit),
+    Solved(SqOutcome),
+}
+
 /// Result of one superquadric contact for the force pass.
+#[derive(Clone, Copy)]
 struct Hit {
     point: V3,
     normal: V3,
@@ -368,7 +408,8 @@ impl World {
             params.max_iter,
             params.curvature,
             params.radius_cap,
-        )?;
+        )?
+        .with_reuse(params.reuse)?;
         if params.curvature == CurvatureRadius::Skip
             && self.cfg.contact.normal == crate::contact::NormalModel::Hertz
         {
@@ -487,6 +528,12 @@ impl World {
         (self.sqs.not_converged, self.sqs.wall_not_converged)
     }
 
+    /// Superquadric pair contacts that were moved from their last solve instead of solved
+    /// again ([`SqParams::reuse`]; 0 when reuse is off).
+    pub fn sq_reused(&self) -> u64 {
+        self.sqs.reused
+    }
+
     /// Shape of each particle (storage order; [`NO_SHAPE`] for a sphere). Empty when off.
     pub fn particle_shapes(&self) -> &[u32] {
         &self.sqs.shape_of
@@ -520,7 +567,7 @@ impl World {
         wall_offset: &[V3],
     ) -> Result<()> {
         let stride = self.stride as usize;
-        let hs = stride + WARM_LEN;
+        let hs = self.sqs.hstride(stride);
         let skin = self.cfg.skin;
         let grid = self.grid;
         let cap_pairs = self.cfg.capacity.pairs as usize;
@@ -865,7 +912,7 @@ impl World {
             return (0, 0);
         }
         let stride = self.stride as usize;
-        let hs = stride + WARM_LEN;
+        let hs = self.sqs.hstride(stride);
         let hl = self.cfg.contact.history_len();
         let params = self.sqs.params;
         let l = &self.sqs.lists;
@@ -873,17 +920,17 @@ impl World {
         for k in 0..l.a.len() {
             let (a, b) = (l.a[k] as usize, l.b[k] as usize);
             let h = &l.hist[k * hs..(k + 1) * hs];
-            let o = self.sq_pair_solve(a, b, h, &params);
-            if o.status != SqStatus::Contact {
-                continue;
-            }
-            if let Some(c) = o.contact {
-                let hit = Hit {
+            let hit = match self.sq_pair_geo(a, b, h, &params) {
+                PairGeo::Reused(hit) => Some(hit),
+                PairGeo::Solved(o) if o.status == SqStatus::Contact => o.contact.map(|c| Hit {
                     point: c.point,
                     normal: c.normal,
                     delta: c.overlap,
                     r_star: c.radius_eff,
-                };
+                }),
+                PairGeo::Solved(_) => None,
+            };
+            if let Some(hit) = hit {
                 np += 1;
                 f(
                     &self.sq_pair_geom(a, b, &hit),
@@ -926,9 +973,20 @@ impl World {
     /// Returns (output, not converged).
     fn sq_pair_entry(&self, a: usize, b: usize, h: &mut [f64], dt_hist: f64) -> (SqOut, bool) {
         let stride = self.stride as usize;
-        let hl = self.cfg.contact.history_len();
         let params = self.sqs.params;
-        let o = self.sq_pair_solve(a, b, h, &params);
+        let reuse = params.reuse > 0.0;
+        let r0 = stride + WARM_LEN;
+        let o = match self.sq_pair_geo(a, b, h, &params) {
+            PairGeo::Reused(hit) => {
+                let mut out = self.sq_pair_force(a, b, &hit, h, dt_hist);
+                out.reused = true;
+                return (out, false);
+            }
+            PairGeo::Solved(o) => o,
+        };
+        if reuse {
+            h[r0] = 0.0;
+        }
         let hit = match o.status {
             SqStatus::NotConverged => {
                 h[stride + 4] = 0.0;
@@ -944,11 +1002,16 @@ impl World {
             }
             SqStatus::Contact => {
                 set_warm(h, stride, o.warm);
-                o.contact.map(|c| Hit {
-                    point: c.point,
-                    normal: c.normal,
-                    delta: c.overlap,
-                    r_star: c.radius_eff,
+                o.contact.map(|c| {
+                    if reuse {
+                        self.set_reuse(a, b, &c, &mut h[r0..r0 + REUSE_LEN]);
+                    }
+                    Hit {
+                        point: c.point,
+                        normal: c.normal,
+                        delta: c.overlap,
+                        r_star: c.radius_eff,
+                    }
                 })
             }
         };
@@ -958,9 +1021,53 @@ impl World {
             }
             return (SqOut::default(), false);
         };
+        (self.sq_pair_force(a, b, &c, h, dt_hist), false)
+    }
+
+    /// The pair's geometry this step: from the reuse record when it is valid and the bodies
+    /// have moved less than the reuse threshold since it was solved, else the narrow phase.
+    fn sq_pair_geo(&self, a: usize, b: usize, h: &[f64], params: &SqParams) -> PairGeo {
+        if params.reuse > 0.0 {
+            let r0 = self.stride as usize + WARM_LEN;
+            if h[r0] == 1.0 {
+                if let Some(hit) = self.sq_moved(a, b, &h[r0..r0 + REUSE_LEN], params.reuse) {
+                    return PairGeo::Reused(hit);
+                }
+            }
+        }
+        PairGeo::Solved(self.sq_pair_solve(a, b, h, params))
+    }
+
+    /// Write the reuse record `r` (flag, then [`SqReuse`]) of a contact solved now.
+    fn set_reuse(&self, a: usize, b: usize, c: &SqContact, r: &mut [f64]) {
+        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
+        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        r[0] = 1.0;
+        SqReuse::new(c, &pa, &pb).to_slice(&mut r[1..]);
+    }
+
+    /// The contact of the reuse record `r` moved to the bodies' poses now
+    /// ([`SqReuse::moved`], thresholds `eps` × the smaller bounding radius and `eps` rad).
+    fn sq_moved(&self, a: usize, b: usize, r: &[f64], eps: f64) -> Option<Hit> {
+        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
+        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        let len = eps * math::min(self.radius[a], self.radius[b]);
+        SqReuse::from_slice(&r[1..])
+            .moved(&pa, &pb, len, eps)
+            .map(|c| Hit {
+                point: c.point,
+                normal: c.normal,
+                delta: c.overlap,
+                r_star: c.radius_eff,
+            })
+    }
+
+    /// The contact law of a pair contact `c` (history `h` updated), as an output to apply.
+    fn sq_pair_force(&self, a: usize, b: usize, c: &Hit, h: &mut [f64], dt_hist: f64) -> SqOut {
+        let hl = self.cfg.contact.history_len();
         let lim = self.cfg.timestep.max_overlap_fraction;
         let (ra, rb) = (self.radius[a], self.radius[b]);
-        let g = self.sq_pair_geom(a, b, &c);
+        let g = self.sq_pair_geom(a, b, c);
         let (da, db) = (c.point - self.pos[a], c.point - self.pos[b]);
         let va = self.vel[a] + self.omega[a].cross(da);
         let vb = self.vel[b] + self.omega[b].cross(db);
@@ -974,17 +1081,15 @@ impl World {
             &mut h[..hl],
             dt_hist,
         );
-        (
-            SqOut {
-                hit: true,
-                over: c.delta > lim * math::min(ra, rb),
-                delta: c.delta,
-                force: out.force,
-                ta: da.cross(out.force) + out.roll,
-                tb: db.cross(-out.force) - out.roll,
-            },
-            false,
-        )
+        SqOut {
+            hit: true,
+            reused: false,
+            over: c.delta > lim * math::min(ra, rb),
+            delta: c.delta,
+            force: out.force,
+            ta: da.cross(out.force) + out.roll,
+            tb: db.cross(-out.force) - out.roll,
+        }
     }
 
     /// One wall entry, as [`World::sq_pair_entry`]. Returns (output, not converged).
@@ -1021,6 +1126,7 @@ impl World {
         (
             SqOut {
                 hit: true,
+                reused: false,
                 over: c.overlap > lim * self.radius[p],
                 delta: c.overlap,
                 force: out.force,
@@ -1038,7 +1144,7 @@ impl World {
     /// do not depend on the thread count. `dt_hist` as in the sphere pass. Returns an
     /// excessive-overlap error naming the first offending contact in list order.
     pub(crate) fn sq_forces(&mut self, dt_hist: f64) -> Result<()> {
-        let hs = self.stride as usize + WARM_LEN;
+        let hs = self.sqs.hstride(self.stride as usize);
         let mut lists = core::mem::take(&mut self.sqs.lists);
         let mut pair_out = core::mem::take(&mut self.sqs.pair_out);
         let mut wall_out = core::mem::take(&mut self.sqs.wall_out);
@@ -1066,10 +1172,12 @@ impl World {
         // Apply in list order.
         let lim = self.cfg.timestep.max_overlap_fraction;
         let mut bad: Option<Error> = None;
+        let mut reused = 0u64;
         for (k, o) in pair_out.iter().enumerate() {
             if !o.hit {
                 continue;
             }
+            reused += o.reused as u64;
             let (a, b) = (lists.a[k] as usize, lists.b[k] as usize);
             if o.over && bad.is_none() {
                 bad = Some(Error::ExcessiveOverlap {
@@ -1112,6 +1220,7 @@ impl World {
         self.sqs.wall_out = wall_out;
         self.sqs.not_converged += nc;
         self.sqs.wall_not_converged += wnc;
+        self.sqs.reused += reused;
         match bad {
             Some(e) => Err(e),
             None => Ok(()),

@@ -221,6 +221,18 @@ struct IntExps {
 }
 
 impl IntExps {
+    /// `IntExps::new(2.0, 2.0)`, as a constant.
+    const SPHERE: IntExps = IntExps {
+        n1: Some(2),
+        n2: Some(2),
+        k: Some(1),
+        n1m2: Some(0),
+        n2m2: Some(0),
+        km2: None,
+        k_one: true,
+        root: (false, 1),
+    };
+
     fn new(n1: f64, n2: f64) -> IntExps {
         let k = n1 / n2;
         let ik = int_exp(k);
@@ -491,8 +503,24 @@ impl Superquadric {
     }
 
     /// A sphere of radius `r` (n1 = n2 = 2).
+    ///
+    /// Built directly (no bounding-radius computation: a sphere partner's shape is made for
+    /// every superquadric solve against it); the same value as `new(r, r, r, 2, 2)`
+    /// (`sqrt(r·r) = r` exactly in binary floating point).
     pub fn sphere(r: f64) -> Result<Superquadric> {
-        Superquadric::new(r, r, r, 2.0, 2.0)
+        positive("superquadric half axis a", r)?;
+        let inv = 1.0 / r;
+        Ok(Superquadric {
+            a: r,
+            b: r,
+            c: r,
+            n1: 2.0,
+            n2: 2.0,
+            inv: V3::new(inv, inv, inv),
+            k: 1.0,
+            bound: r,
+            ie: IntExps::SPHERE,
+        })
     }
 
     pub fn half_axes(&self) -> V3 {
@@ -866,6 +894,16 @@ pub struct SqParams {
     /// Cap of a curvature radius, as a multiple of the body's bounding radius (where the
     /// surface is flat the radius is infinite). Default 10.
     pub radius_cap: f64,
+    /// Contact reuse in the World (a speed/accuracy knob; 0 = off, the default): a pair in
+    /// contact keeps its last solved geometry — the two surface points and the normal, in
+    /// the bodies' frames — and later steps move it with the bodies instead of solving again,
+    /// until the relative displacement of the surface points or the turn between the two
+    /// bodies' copies of the normal exceeds `reuse` (a fraction of the smaller bounding
+    /// radius, resp. radians). The overlap error is then about `reuse × overlap + reuse² ×`
+    /// the bounding radius (measured: `tests/superquadric.rs`, contact reuse); see
+    /// [`SqReuse`]. Not used by [`sq_pair`] itself.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub reuse: f64,
 }
 
 impl Default for SqParams {
@@ -875,6 +913,7 @@ impl Default for SqParams {
             max_iter: 40,
             curvature: CurvatureRadius::Gaussian,
             radius_cap: 10.0,
+            reuse: 0.0,
         }
     }
 }
@@ -915,7 +954,20 @@ impl SqParams {
             max_iter,
             curvature,
             radius_cap,
+            reuse: 0.0,
         })
+    }
+
+    /// The same parameters with contact reuse `reuse` in `0 ..= 0.1` (0: off; see
+    /// [`SqParams::reuse`]).
+    pub fn with_reuse(self, reuse: f64) -> Result<SqParams> {
+        in_range("superquadric contact reuse", reuse, 0.0, 0.1, "0 ..= 0.1")?;
+        Ok(SqParams { reuse, ..self })
+    }
+
+    /// Whether `reuse` is a valid value (a checkpoint check).
+    pub(crate) fn reuse_ok(&self) -> bool {
+        (0.0..=0.1).contains(&self.reuse)
     }
 }
 
@@ -966,6 +1018,109 @@ pub struct SqContact {
     pub radius_a: f64,
     pub radius_b: f64,
     pub radius_eff: f64,
+}
+
+/// A solved contact kept for reuse (see [`SqParams::reuse`]): the two surface points as
+/// material points of their bodies, the normal as seen by each body, the overlap and `R*` of
+/// the solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SqReuse {
+    pub overlap: f64,
+    /// `R*` of the solve (0 when it computed none).
+    pub radius_eff: f64,
+    /// A's surface point, from A's centre, in A's frame; B's in B's frame.
+    pub point_a: V3,
+    pub point_b: V3,
+    /// The normal (A towards B) in A's frame and in B's frame.
+    pub normal_a: V3,
+    pub normal_b: V3,
+}
+
+/// Values of [`SqReuse::to_slice`].
+pub const SQ_REUSE_LEN: usize = 14;
+
+impl SqReuse {
+    /// Keep the contact `c` solved at the poses `a`, `b`.
+    pub fn new(c: &SqContact, a: &Pose, b: &Pose) -> SqReuse {
+        let (qa, qb) = (a.orientation, b.orientation);
+        SqReuse {
+            overlap: c.overlap,
+            radius_eff: if c.radius_eff.is_finite() {
+                c.radius_eff
+            } else {
+                0.0
+            },
+            point_a: qa.rotate_inv(c.point_a - a.position),
+            point_b: qb.rotate_inv(c.point_b - b.position),
+            normal_a: qa.rotate_inv(c.normal),
+            normal_b: qb.rotate_inv(c.normal),
+        }
+    }
+
+    /// The kept contact moved to the poses `a`, `b`: the surface points moved with their
+    /// bodies, the normal the mean of the bodies' copies, the overlap the points' separation
+    /// along it, the contact point midway. `None` (solve again) when the points' separation,
+    /// seen from A, has moved by more than `len` since the solve, the two copies of the normal
+    /// differ by more than `turn`, or the moved overlap is not positive. The surface points are
+    /// where the two surfaces are nearly parallel, so moving them with the bodies follows the
+    /// overlap's change to first order up to a part proportional to the overlap itself: after
+    /// a relative motion `h` (shift `h L`, turn `h`) the moved overlap is within about
+    /// `h δ + h² L` of a fresh solve (measured over random pairs of four shapes, constant
+    /// ≤ 1.3), the normal within about `5 h`.
+    pub fn moved(&self, a: &Pose, b: &Pose, len: f64, turn: f64) -> Option<SqContact> {
+        let (qa, qb) = (a.orientation, b.orientation);
+        let xa = a.position + qa.rotate(self.point_a);
+        let xb = b.position + qb.rotate(self.point_b);
+        let na = qa.rotate(self.normal_a);
+        let nb = qb.rotate(self.normal_b);
+        let drift = qa.rotate_inv(xa - xb) - self.normal_a * self.overlap;
+        if !(drift.norm2() <= len * len && (na - nb).norm2() <= turn * turn) {
+            return None;
+        }
+        let s = na + nb;
+        let n = s * (1.0 / s.norm());
+        let overlap = (xa - xb).dot(n);
+        if overlap.is_nan() || overlap <= 0.0 {
+            return None;
+        }
+        Some(SqContact {
+            overlap,
+            normal: n,
+            point: (xa + xb) * 0.5,
+            point_a: xa,
+            point_b: xb,
+            radius_a: f64::NAN,
+            radius_b: f64::NAN,
+            radius_eff: self.radius_eff,
+        })
+    }
+
+    /// The record as [`SQ_REUSE_LEN`] values.
+    pub fn to_slice(&self, r: &mut [f64]) {
+        r[0] = self.overlap;
+        r[1] = self.radius_eff;
+        for (k, v) in [self.point_a, self.point_b, self.normal_a, self.normal_b]
+            .into_iter()
+            .enumerate()
+        {
+            r[2 + 3 * k] = v.x;
+            r[3 + 3 * k] = v.y;
+            r[4 + 3 * k] = v.z;
+        }
+    }
+
+    /// The record from [`SQ_REUSE_LEN`] values.
+    pub fn from_slice(r: &[f64]) -> SqReuse {
+        let v = |k: usize| V3::new(r[2 + 3 * k], r[3 + 3 * k], r[4 + 3 * k]);
+        SqReuse {
+            overlap: r[0],
+            radius_eff: r[1],
+            point_a: v(0),
+            point_b: v(1),
+            normal_a: v(2),
+            normal_b: v(3),
+        }
+    }
 }
 
 /// Result of [`sq_pair`].
