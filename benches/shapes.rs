@@ -46,7 +46,7 @@ use tsubu_core::rigid::Quat;
 use tsubu_core::rng::Rng;
 use tsubu_core::shape::clump::{clump_pair, sphere_pair, ClumpTemplate, MemberContact};
 use tsubu_core::shape::superquadric::{
-    sq_pair, CurvatureRadius, Pose, SqParams, SqStatus, Superquadric, Warm,
+    sq_pair, CurvatureRadius, Pose, SqParams, SqReuse, SqStatus, Superquadric, Warm,
 };
 use tsubu_core::V3;
 
@@ -449,6 +449,30 @@ fn main() {
             t_hooke.cell(),
             t_hooke.med / ts,
             it_hooke as f64 / n as f64
+        );
+        // Contact reuse (`SqParams::reuse`): the contact solved one step earlier, moved to
+        // the poses now (what a World step costs for a pair within the reuse threshold).
+        let kept: Vec<SqReuse> = cfg
+            .iter()
+            .map(|(pa, _, pbp)| {
+                let c = sq_pair(s, pa, s, pbp, None, &p).contact.unwrap();
+                SqReuse::new(&c, pa, pbp)
+            })
+            .collect();
+        let len = s.bounding_radius();
+        let (t_moved, c_moved) = time_ns(repeat, n, || {
+            let mut k = 0u64;
+            for ((pa, pb, _), r) in cfg.iter().zip(&kept) {
+                let o = black_box(r).moved(black_box(pa), black_box(pb), len, 1.0);
+                black_box(&o);
+                k += o.is_some() as u64;
+            }
+            k
+        });
+        println!(
+            "| superquadric {name}, contact moved from the step before (reuse) | {} | {:.1} | 0 | {c_moved}/{n} |",
+            t_moved.cell(),
+            t_moved.med / ts,
         );
         if skipped > 0 {
             eprintln!("({name}: {skipped} candidate configurations skipped: not in contact or not converged)");

@@ -1061,12 +1061,13 @@ fn warm_plane_separation_is_never_wrong() {
     assert!(plane > apart / 5, "{plane} of {apart}");
 }
 
-/// Box-like bodies (n = 8, the repose test's cube) against the inside of a cylinder of
-/// 6 body sizes, with the iteration cap cut to 3 so that many solves stop unconverged: the
-/// deepest iterate is then the contact — a surface point, so never deeper than the true
-/// extreme (the converged solve), and close to it; a converged solve stays exact.
+/// Cylinder walls where the radial fixed point does not settle (a cube-like body, n = 8, with
+/// a face nearly against the wall; and any solve stopped after 3 iterations): the 1-D search
+/// over the radial direction finds the deepest point — never shallower than the deepest of
+/// 80 000 surface samples, and the full solve's contact where that is the deepest. A fixed
+/// point that converges may be a local maximum (another corner slightly deeper): bounded.
 #[test]
-fn cylinder_wall_fallback_is_the_deepest_iterate() {
+fn cylinder_wall_fallback_finds_the_deepest_point() {
     let cube = Superquadric::new(4e-3, 4e-3, 4e-3, 8.0, 8.0).unwrap();
     let rc = 0.05;
     let mut rng = Rng::new(7);
@@ -1074,8 +1075,11 @@ fn cylinder_wall_fallback_is_the_deepest_iterate() {
         max_iter: 3,
         ..SqParams::default()
     };
-    let (mut failed, mut worst) = (0, 0.0f64);
-    let n = 2000;
+    let samples = surface_samples(&cube, 200);
+    let (mut searched, mut fixed_failed, mut worst_vs_full, mut worst_vs_samples) =
+        (0, 0, 0.0f64, 0.0f64);
+    let mut local_shortfall = 0.0f64;
+    let n = 600;
     for k in 0..n {
         let th = rng.range(0.0, std::f64::consts::TAU);
         let dir = V3::new(th.cos(), th.sin(), 0.0);
@@ -1094,51 +1098,78 @@ fn cylinder_wall_fallback_is_the_deepest_iterate() {
             tilt * Quat::from_axis_angle(V3::Z, th)
         };
         let ps = pose(dir * (rc - rng.range(3.0e-3, 4.5e-3)), q);
-        let full = sq_cylinder(
-            &cube,
-            &ps,
-            V3::ZERO,
-            V3::Z,
-            rc,
-            CylinderSide::Inside,
-            &SqParams::default(),
-        );
-        assert!(full.converged);
-        let o = sq_cylinder(
-            &cube,
-            &ps,
-            V3::ZERO,
-            V3::Z,
-            rc,
-            CylinderSide::Inside,
-            &capped,
-        );
-        if o.converged {
-            assert_eq!(o.contact, full.contact);
-            continue;
+        let solve =
+            |p: &SqParams| sq_cylinder(&cube, &ps, V3::ZERO, V3::Z, rc, CylinderSide::Inside, p);
+        let full = solve(&SqParams::default());
+        let o = solve(&capped);
+        assert!(full.converged && o.converged, "{k}");
+        if full.iterations > SqParams::default().max_iter {
+            fixed_failed += 1;
         }
-        failed += 1;
-        let exact = full.contact.map_or(0.0, |c| c.overlap);
-        match o.contact {
-            Some(c) => {
-                assert!(c.overlap > 0.0);
+        if o.iterations > 3 {
+            searched += 1;
+        }
+        // The deepest sampled point.
+        let deepest = samples
+            .iter()
+            .map(|&x| {
+                let w = ps.position + q.rotate(x);
+                (w.x * w.x + w.y * w.y).sqrt() - rc
+            })
+            .fold(f64::MIN, f64::max);
+        for (c, searched_here) in [
+            (full.contact, full.iterations > SqParams::default().max_iter),
+            (o.contact, o.iterations > 3),
+        ] {
+            let ov = c.map_or(0.0, |c| c.overlap);
+            if searched_here {
+                // The search: never shallower than a sample (to rounding).
                 assert!(
-                    c.overlap <= exact + 1e-15,
-                    "fallback {} deeper than {exact}",
-                    c.overlap
+                    ov >= deepest - 1e-12,
+                    "{k}: searched {ov} below the sampled {deepest}"
                 );
-                worst = worst.max(exact - c.overlap);
+            } else {
+                // A converged fixed point may be a local maximum (another corner deeper).
+                local_shortfall = local_shortfall.max(deepest - ov);
             }
-            None => worst = worst.max(exact),
+            worst_vs_samples = worst_vs_samples.max(ov - deepest.max(0.0));
+        }
+        let (a, b) = (
+            full.contact.map_or(0.0, |c| c.overlap),
+            o.contact.map_or(0.0, |c| c.overlap),
+        );
+        // Where both are global (the full solve searched too, or its fixed point is as deep).
+        if b <= a + 1e-12 {
+            worst_vs_full = worst_vs_full.max(a - b);
+            if let (Some(x), Some(y)) = (full.contact, o.contact) {
+                assert!(
+                    (x.normal - y.normal).norm() < 1e-4,
+                    "{k}: normals {:?} {:?}",
+                    x.normal,
+                    y.normal
+                );
+            }
         }
     }
-    println!("{failed} of {n} stopped at 3 iterations; worst fallback shortfall {worst:.2e} m");
-    assert!(failed > n / 10, "the cap should stop many solves: {failed}");
-    // Measured 5.2e-5 m (1.3 % of the half size) at the commit that added the fallback.
-    assert!(
-        worst < 1e-4,
-        "fallback shortfall {worst} m (body half size 4e-3)"
+    println!(
+        "{searched} of {n} capped solves searched, {fixed_failed} full solves needed the search; \
+         overlap: capped vs full within {worst_vs_full:.2e} m, above the deepest sample by at \
+         most {worst_vs_samples:.2e} m; a converged fixed point short of the deepest sample by \
+         at most {local_shortfall:.2e} m"
     );
+    // The fixed point's local maxima (another corner deeper; these poses reach 0.3–1.3 mm,
+    // 8–30 % of the half size, into the wall): measured 8.0e-5 m, 2 % of the half size. A
+    // known limit of the fixed point (docs/ARCHITECTURE.md), bounded here.
+    assert!(local_shortfall < 1e-4, "{local_shortfall}");
+    assert!(
+        searched > n / 10,
+        "the cap should stop many solves: {searched}"
+    );
+    // Capped and full agree to well below the size (4e-3 m): 1e-9 m.
+    assert!(worst_vs_full < 1e-9, "{worst_vs_full}");
+    // Sampling is 200 × 400 over the surface: the samples fall short of the true deepest
+    // point by at most about (size × π/200)²/size.
+    assert!(worst_vs_samples < 2e-6, "{worst_vs_samples}");
 }
 
 /// Edge circles (a disk's rim, a cylinder's end; `sq_circle`): a sphere's contact is exact

@@ -25,9 +25,10 @@
 //!   [`sq_cylinder`]; the disk's rim and the cylinder's end circles through [`sq_circle`]
 //!   where the face or side does not apply (see `sq_wall_solve`); rect and mesh
 //!   walls are refused at creation ([`Error::Unsupported`]).
-//! * `SqStatus::NotConverged` (pairs) and unconverged cylinder solves are counted
+//! * `SqStatus::NotConverged` (pairs) and cylinder solves whose fallback search failed are counted
 //!   ([`World::sq_not_converged`]); such a pair contributes no force that step and keeps its
-//!   tangential spring; such a cylinder contact uses the solve's deepest iterate.
+//!   tangential spring (a cylinder solve whose fixed point cycles falls back to a 1-D search,
+//!   see [`sq_cylinder`]).
 
 use alloc::vec::Vec;
 
@@ -523,7 +524,7 @@ impl World {
     }
 
     /// Superquadric pair solves that did not converge (no force that step), and cylinder-wall
-    /// solves that did not converge (the deepest iterate gives the force that step).
+    /// solves whose fixed point and fallback search both failed (no force that step).
     pub fn sq_not_converged(&self) -> (u64, u64) {
         (self.sqs.not_converged, self.sqs.wall_not_converged)
     }
@@ -770,7 +771,7 @@ impl World {
     }
 
     /// Narrow phase of superquadric `p` against wall `w` displaced by `off`: (converged,
-    /// contact). An unconverged cylinder solve gives its fallback contact (deepest iterate).
+    /// contact). A cylinder solve whose fixed point cycles gives the fallback search's contact.
     /// Finite walls: a disk's face acts where the particle's deepest point projects inside
     /// the disk, its rim otherwise; a cylinder's side acts where the contact point is within
     /// its length (for a centre beyond an end: only if the edge circle of the nearer end does
@@ -1097,7 +1098,7 @@ impl World {
         let stride = self.stride as usize;
         let hl = self.cfg.contact.history_len();
         let params = self.sqs.params;
-        // Not converged (cylinders): counted; the deepest iterate is the contact.
+        // Not converged (cylinders: the fallback search found no finite value): counted.
         let off = self.scratch.wall_offset[w];
         let (converged, wc) = self.sq_wall_solve(p, w, off, &params);
         let Some(c) = wc else {

@@ -1747,10 +1747,11 @@ pub enum CylinderSide {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SqCylinderOutcome {
     pub contact: Option<SqWallContact>,
-    /// Fixed-point iterations used.
+    /// Fixed-point iterations used, plus the 1-D search's support evaluations if it ran.
     pub iterations: u32,
-    /// Whether the radial direction converged within the cap; if not, `contact` is the
-    /// deepest iterate's (the fallback), or `None` when that one is apart.
+    /// Whether the deepest radial point was found: by the fixed point within the cap, or by
+    /// the 1-D search after it (false only when that search met no finite value; then
+    /// `contact` is `None`).
     pub converged: bool,
 }
 
@@ -1759,8 +1760,11 @@ pub struct SqCylinderOutcome {
 /// The extreme radial point is found by the fixed-point iteration `e ← radial direction of
 /// support(±e)`, started from the centre's radial direction: at its fixed point the support
 /// direction equals the radial direction of the point, the optimality condition of the
-/// farthest (inside) or nearest (outside) point to the axis. Converges when the particle is
-/// small against the cylinder radius; non-convergence is reported.
+/// farthest (inside) or nearest (outside) point to the axis. It converges when the particle
+/// is small against the cylinder radius and its surface is curved; where it does not (the
+/// flat faces of box-like bodies) a 1-D search over the radial direction — the maximum of
+/// the body's radial extent, a continuous function of the direction's angle — finds the
+/// point instead. `converged` is false only if that search gives no finite value.
 #[allow(clippy::too_many_arguments)]
 pub fn sq_cylinder(
     sq: &Superquadric,
@@ -1798,13 +1802,11 @@ pub fn sq_cylinder(
     };
     // Fixed point e ← radial direction of the support point in direction e. Its rate is
     // about (the body's local radius of curvature) / (cylinder radius), so it can fail on the
-    // near-flat faces of box-like bodies; the fallback is the deepest iterate (largest
-    // radial distance), still reported as not converged.
+    // near-flat faces of box-like bodies; then the 1-D search below decides.
     let mut it = 0u32;
     let mut s = pose.position;
     let mut sb = V3::ZERO;
     let mut converged = false;
-    let mut best: Option<(f64, V3, V3, V3)> = None; // (depth, s, sb, e)
     while it < p.max_iter {
         it += 1;
         sb = sq.support(pose.orientation.rotate_inv(e * sign));
@@ -1818,20 +1820,72 @@ pub fn sq_cylinder(
             converged = true;
             break;
         }
-        let depth = sign * radial(s).norm();
-        if best.is_none_or(|b| depth > b.0) {
-            best = Some((depth, s, sb, e));
-        }
     }
     if !converged {
-        match best {
-            Some((_, bs, bsb, be)) => {
-                s = bs;
-                sb = bsb;
-                e = be;
-            }
-            None => return out(None, it, false),
+        // Fallback: for a unit u normal to the axis, g(u) = (support point along ±u − base)·u
+        // is the largest (inside) or smallest (outside, by duality) radial extent of the body
+        // along u, and the deepest radial point is the support point of the u maximising g.
+        // g is continuous in the angle of u (the support function is), so samples of the
+        // half circle facing the wall and golden section (to √tol, as `sq_circle`) find it
+        // where the fixed point cycles between the corners of a flat face.
+        let e1 = rc.normalized().unwrap_or_else(|| axis.any_perpendicular());
+        let e2 = axis.cross(e1);
+        let at = |t: f64| {
+            let u = e1 * math::cos(t) + e2 * math::sin(t);
+            let sb = sq.support(pose.orientation.rotate_inv(u * sign));
+            (u, sb, pose.position + pose.orientation.rotate(sb))
+        };
+        let evals = core::cell::Cell::new(0u32);
+        let neg_g = |t: f64| {
+            evals.set(evals.get() + 1);
+            let (u, _, x) = at(t);
+            -(x - base).dot(u)
+        };
+        // Samples, then golden section about each of the three best local maxima among them:
+        // the corners of a flat face give maxima of nearly equal height a few degrees apart.
+        const M: usize = 3 * RIM_SAMPLES as usize;
+        let half = 0.5 * math::PI;
+        let step = 2.0 * half / (M - 1) as f64;
+        let ang = |k: usize| -half + step * k as f64;
+        let mut vals = [0.0f64; M];
+        for (k, v) in vals.iter_mut().enumerate() {
+            *v = neg_g(ang(k));
         }
+        let mut peaks = [usize::MAX; 3];
+        for k in 0..M {
+            let lo = k == 0 || vals[k] <= vals[k - 1];
+            let hi = k == M - 1 || vals[k] <= vals[k + 1];
+            if !(lo && hi && vals[k].is_finite()) {
+                continue;
+            }
+            // Keep the three lowest (of −g), in order.
+            let mut c = k;
+            for slot in peaks.iter_mut() {
+                if *slot == usize::MAX || vals[c] < vals[*slot] {
+                    core::mem::swap(slot, &mut c);
+                    if c == usize::MAX {
+                        break;
+                    }
+                }
+            }
+        }
+        let (mut t, mut v) = (0.0, f64::INFINITY);
+        for &k in peaks.iter().filter(|&&k| k != usize::MAX) {
+            let (a, b) = (ang(k.saturating_sub(1)), ang((k + 1).min(M - 1)));
+            let (tk, vk) = min_1d(neg_g, a, b, 3, false, math::sqrt(p.tol));
+            if vk < v {
+                (t, v) = (tk, vk);
+            }
+        }
+        it += evals.get();
+        if !v.is_finite() {
+            return out(None, it, false);
+        }
+        let (u, b, x) = at(t);
+        e = u;
+        sb = b;
+        s = x;
+        converged = true;
     }
     let rho = radial(s).norm();
     let ov = match side {
