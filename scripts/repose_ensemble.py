@@ -47,8 +47,10 @@ def main(out, dirs):
         h = stats([float(p["heap_height_d"]) for p in per])
         n = stats([float(p["on_disk"]) for p in per])
         rows.append((c, a, h, n, per))
+    seeds = [next(iter(r.values())).get("seed", "?") for r in runs]
     md = [
-        f"{len(dirs)} fills (seeds) per case; mean ± standard error of the mean (sample std):",
+        f"{len(dirs)} fills (seeds {', '.join(seeds)}) per case; mean ± standard error of the "
+        "mean (sample std):",
         "",
         "| case | angle (°) | heap height (D) | on the disk | angles of the fills (°) |",
         "|---|---|---|---|---|",

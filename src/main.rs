@@ -273,7 +273,7 @@ fn cmd_run(a: &Args) -> Result<(), tsubu::Error> {
         if s.sq_not_converged > 0 || s.sq_wall_not_converged > 0 || s.rotation_not_converged > 0 {
             println!(
                 "not converged: {} superquadric pair solves, {} superquadric cylinder-wall \
-                 solves (their deepest iterate gave the force), {} rigid-body rotation steps",
+                 solves (no force from them that step), {} rigid-body rotation steps",
                 s.sq_not_converged, s.sq_wall_not_converged, s.rotation_not_converged
             );
         }

@@ -220,8 +220,10 @@ pub struct Outcome {
     /// Kinetic energy per particle at the end, in units of m g D.
     pub final_ke: f64,
     /// Superquadric pair solves that did not converge (no force that step) and cylinder-wall
-    /// solves that did not converge (the deepest iterate gave the force).
+    /// solves whose fallback search failed (no force).
     pub not_converged: (u64, u64),
+    /// Seed of the fill (`Params::seed`).
+    pub seed: u64,
 }
 
 fn plane(point: V3, normal: V3, material: u32) -> Wall {
@@ -559,17 +561,18 @@ pub fn run(p: &Params) -> Result<Outcome, crate::Error> {
         wall_s: t_wall.elapsed().as_secs_f64(),
         final_ke: ke,
         not_converged: w.sq_not_converged(),
+        seed: p.seed,
     })
 }
 
 /// The CSV table of a sweep.
 pub fn csv(rows: &[Outcome], d: f64) -> String {
     let mut s = String::from(
-        "shape,beta,n,on_disk,heap_height_m,heap_height_d,angle_deg,fit_points,fit_rms_m,steps,sim_time_s,particles,wall_s,final_ke_mgd,not_converged_pair,not_converged_wall\n",
+        "shape,beta,n,on_disk,heap_height_m,heap_height_d,angle_deg,fit_points,fit_rms_m,steps,sim_time_s,particles,wall_s,final_ke_mgd,not_converged_pair,not_converged_wall,seed\n",
     );
     for o in rows {
         s += &format!(
-            "{},{},{},{},{:.6e},{:.4},{:.3},{},{:.3e},{},{:.4},{},{:.2},{:.2e},{},{}\n",
+            "{},{},{},{},{:.6e},{:.4},{:.3},{},{:.3e},{},{:.4},{},{:.2},{:.2e},{},{},{}\n",
             o.label.split(' ').next().unwrap_or(""),
             if o.beta.is_nan() {
                 String::new()
@@ -589,7 +592,8 @@ pub fn csv(rows: &[Outcome], d: f64) -> String {
             o.wall_s,
             o.final_ke,
             o.not_converged.0,
-            o.not_converged.1
+            o.not_converged.1,
+            o.seed
         );
     }
     s

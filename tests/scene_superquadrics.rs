@@ -80,7 +80,7 @@ fn bad_superquadric_scenes_are_refused_with_the_key() {
         "curvature = \"gaussian\"\nreuse = 0.5",
     ));
     assert!(
-        e.contains("superquadric_solver.reuse") && e.contains("0 ..= 0.1"),
+        e.contains("superquadric_solver.reuse") && e.contains("0 ..= 0.01"),
         "{e}"
     );
     let e = err(&BASE.replace(

@@ -1474,6 +1474,32 @@ fn contact_reuse_is_second_order_and_refuses_large_motions() {
     // rest is second order. An error of first order in h L (a wrong frame, a stale point)
     // would give C ≈ L/δ ≥ 20.
     assert!(worst[0] < 3.0 && worst[1] < 3.0, "{worst:?}");
-    // The normal is first order.
-    assert!(worst_n[0] < 20.0 && worst_n[1] < 20.0, "{worst_n:?}");
+    assert!(cases >= 600, "{cases}");
+    // The normal is first order (measured ≤ 4.9 h).
+    assert!(worst_n[0] < 10.0 && worst_n[1] < 10.0, "{worst_n:?}");
+}
+
+/// A cylinder solve that meets no finite value (a non-finite pose) reports no contact and
+/// `converged == false` (the World counts it), for either side of the wall.
+#[test]
+fn cylinder_solve_without_a_finite_value_is_not_converged() {
+    let cube = Superquadric::new(1.0, 1.0, 1.0, 8.0, 8.0).unwrap();
+    let bad = Pose::new(
+        V3::new(9.5, 0.0, 0.0),
+        Quat {
+            w: f64::NAN,
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        },
+    );
+    for side in [CylinderSide::Inside, CylinderSide::Outside] {
+        let r = if side == CylinderSide::Inside {
+            10.0
+        } else {
+            9.0
+        };
+        let o = sq_cylinder(&cube, &bad, V3::ZERO, V3::Z, r, side, &SqParams::default());
+        assert!(o.contact.is_none() && !o.converged, "{side:?}: {o:?}");
+    }
 }

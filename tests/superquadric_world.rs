@@ -1230,10 +1230,13 @@ fn finite_walls_act_where_the_body_meets_them() {
 #[test]
 fn contact_reuse_keeps_the_bits_and_settles_the_heap() {
     let reuse = SqParams::default().with_reuse(1e-3).unwrap();
+    // 60 bodies, 15 000 steps: the lower layers have landed, contacts are being moved, and the
+    // list holds more pair entries than one parallel chunk (`SQ_CHUNK` = 64).
     let run = || {
-        let mut w = heap_with(30, reuse);
-        w.run(3000).unwrap();
-        w.state_hash()
+        let mut w = heap_with(60, reuse);
+        w.run(15_000).unwrap();
+        assert!(w.sq_reused() > 0, "no contact moved yet");
+        (w.state_hash(), w.sq_reused())
     };
     let a = run();
     assert_eq!(a, run(), "run to run");
@@ -1247,7 +1250,8 @@ fn contact_reuse_keeps_the_bits_and_settles_the_heap() {
     }
     // A checkpoint (the reuse records are history) continues bit for bit.
     let mut w = heap_with(30, reuse);
-    w.run(3000).unwrap();
+    w.run(12_000).unwrap();
+    assert!(w.sq_reused() > 0, "no contact moved yet");
     let mut r = tsubu::checkpoint::from_str(&tsubu::checkpoint::to_string(&w).unwrap()).unwrap();
     w.run(3000).unwrap();
     r.run(3000).unwrap();
@@ -1255,7 +1259,7 @@ fn contact_reuse_keeps_the_bits_and_settles_the_heap() {
     assert_eq!(r.sq_reused(), w.sq_reused());
     // Reuse changes the bits (the knob acts) but not the outcome.
     let mut exact = heap(30);
-    exact.run(6000).unwrap();
+    exact.run(15_000).unwrap();
     assert_ne!(exact.state_hash(), w.state_hash());
     assert_eq!(exact.sq_reused(), 0);
     // Settling: the total energy never rises (beyond 1e-3 of its start).

@@ -13,9 +13,10 @@
 //!   and the sphere gather are untouched. Each entry keeps `(a, b)` with `id(a) < id(b)`: `a` is
 //!   body A of [`sq_pair`], so the warm start (A's body frame) and the tangential spring keep
 //!   their orientation across rebuilds (copied, never negated).
-//! * **History per entry** (`hstride = stride + 5` values): the contact law's history
-//!   (`stride` values, tangential spring and EPSD rolling), then the warm start
-//!   `x0_a.x, x0_a.y, x0_a.z, λ` and a flag (1 = valid).
+//! * **History per entry** (`hstride = stride + 5` values, `+ 15` with contact reuse on): the
+//!   contact law's history (`stride` values, tangential spring and EPSD rolling), then the warm
+//!   start `x0_a.x, x0_a.y, x0_a.z, λ` and a flag (1 = valid), then the reuse record
+//!   ([`REUSE_LEN`]).
 //! * **Forces.** After the sphere gather, the narrow phase and the foundation's contact law
 //!   (`R*` from the curvature radii) run per entry over fixed chunks (pairs, then walls; in
 //!   parallel with rayon), then one sequential pass in list order adds each force at the
@@ -822,7 +823,10 @@ impl World {
                     if let Some(c) = o.contact.filter(in_length) {
                         return (o.converged, Some(c));
                     }
-                    return (true, sq_circle(&sh, &pose, end, axis, radius, params));
+                    return (
+                        o.converged,
+                        sq_circle(&sh, &pose, end, axis, radius, params),
+                    );
                 }
                 // Centre beyond an end: the edge first; else the side, but only where the body
                 // reaches the shell through the shell — the segment from the centre to the
@@ -851,7 +855,7 @@ impl World {
                 };
                 match o.contact.filter(|c| in_length(c) && through_shell(c)) {
                     Some(c) => (o.converged, Some(c)),
-                    None => (true, None),
+                    None => (o.converged, None),
                 }
             }
             // The disk's face, on the side of the particle's centre, where the particle's

@@ -505,8 +505,8 @@ impl Superquadric {
     /// A sphere of radius `r` (n1 = n2 = 2).
     ///
     /// Built directly (no bounding-radius computation: a sphere partner's shape is made for
-    /// every superquadric solve against it); the same value as `new(r, r, r, 2, 2)`
-    /// (`sqrt(r·r) = r` exactly in binary floating point).
+    /// every superquadric solve against it); the same value as `new(r, r, r, 2, 2)` wherever
+    /// `r·r` is a normal number (about 1e-154 < r < 1e154: then `sqrt(r·r) = r` exactly).
     pub fn sphere(r: f64) -> Result<Superquadric> {
         positive("superquadric half axis a", r)?;
         let inv = 1.0 / r;
@@ -958,16 +958,16 @@ impl SqParams {
         })
     }
 
-    /// The same parameters with contact reuse `reuse` in `0 ..= 0.1` (0: off; see
+    /// The same parameters with contact reuse `reuse` in `0 ..= 0.01` (0: off; see
     /// [`SqParams::reuse`]).
     pub fn with_reuse(self, reuse: f64) -> Result<SqParams> {
-        in_range("superquadric contact reuse", reuse, 0.0, 0.1, "0 ..= 0.1")?;
+        in_range("superquadric contact reuse", reuse, 0.0, 0.01, "0 ..= 0.01")?;
         Ok(SqParams { reuse, ..self })
     }
 
     /// Whether `reuse` is a valid value (a checkpoint check).
     pub(crate) fn reuse_ok(&self) -> bool {
-        (0.0..=0.1).contains(&self.reuse)
+        (0.0..=0.01).contains(&self.reuse)
     }
 }
 
@@ -1066,7 +1066,8 @@ impl SqReuse {
     /// overlap's change to first order up to a part proportional to the overlap itself: after
     /// a relative motion `h` (shift `h L`, turn `h`) the moved overlap is within about
     /// `h δ + h² L` of a fresh solve (measured over random pairs of four shapes, constant
-    /// ≤ 1.3), the normal within about `5 h`.
+    /// ≤ 1.3), the normal within about `5 h`; `radius_a`, `radius_b` are NaN (not recomputed)
+    /// and `radius_eff` the solve's (0 if it computed none).
     pub fn moved(&self, a: &Pose, b: &Pose, len: f64, turn: f64) -> Option<SqContact> {
         let (qa, qb) = (a.orientation, b.orientation);
         let xa = a.position + qa.rotate(self.point_a);
@@ -1825,9 +1826,9 @@ pub fn sq_cylinder(
         // Fallback: for a unit u normal to the axis, g(u) = (support point along ±u − base)·u
         // is the largest (inside) or smallest (outside, by duality) radial extent of the body
         // along u, and the deepest radial point is the support point of the u maximising g.
-        // g is continuous in the angle of u (the support function is), so samples of the
-        // half circle facing the wall and golden section (to √tol, as `sq_circle`) find it
-        // where the fixed point cycles between the corners of a flat face.
+        // g is continuous in the angle of u (the support function is), so samples and golden
+        // section (to √tol, as `sq_circle`) find it where the fixed point cycles between the
+        // corners of a flat face.
         let e1 = rc.normalized().unwrap_or_else(|| axis.any_perpendicular());
         let e2 = axis.cross(e1);
         let at = |t: f64| {
@@ -1841,24 +1842,36 @@ pub fn sq_cylinder(
             let (u, _, x) = at(t);
             -(x - base).dot(u)
         };
-        // Samples, then golden section about each of the three best local maxima among them:
-        // the corners of a flat face give maxima of nearly equal height a few degrees apart.
-        const M: usize = 3 * RIM_SAMPLES as usize;
-        let half = 0.5 * math::PI;
-        let step = 2.0 * half / (M - 1) as f64;
-        let ang = |k: usize| -half + step * k as f64;
+        // The deepest point's radial direction lies within the body's angular extent seen
+        // from the axis (±asin(rb/ρ_c)); the whole circle if the body reaches over the axis.
+        // RIM_SAMPLES samples of it, then golden section about each of the two best local
+        // maxima among them (the corners of a flat face give nearly equal ones).
+        const M: usize = RIM_SAMPLES as usize;
+        // (start, step, periodic): M samples of the window, or M over the whole circle.
+        let (lo, step, periodic) = if rho_c > rb {
+            let half_angle = math::atan2(rb, math::sqrt(rho_c * rho_c - rb * rb));
+            let w = math::min(1.2 * half_angle, 0.5 * math::PI);
+            (-w, 2.0 * w / (M - 1) as f64, false)
+        } else {
+            (-math::PI, 2.0 * math::PI / M as f64, true)
+        };
+        let ang = |k: usize| lo + step * k as f64;
         let mut vals = [0.0f64; M];
         for (k, v) in vals.iter_mut().enumerate() {
             *v = neg_g(ang(k));
         }
-        let mut peaks = [usize::MAX; 3];
+        let (prev, next) = (
+            |k: usize| if k == 0 { M - 1 } else { k - 1 },
+            |k: usize| if k == M - 1 { 0 } else { k + 1 },
+        );
+        let mut peaks = [usize::MAX; 2];
         for k in 0..M {
-            let lo = k == 0 || vals[k] <= vals[k - 1];
-            let hi = k == M - 1 || vals[k] <= vals[k + 1];
-            if !(lo && hi && vals[k].is_finite()) {
+            let lo_ok = (k == 0 && !periodic) || vals[k] <= vals[prev(k)];
+            let hi_ok = (k == M - 1 && !periodic) || vals[k] <= vals[next(k)];
+            if !(lo_ok && hi_ok && vals[k].is_finite()) {
                 continue;
             }
-            // Keep the three lowest (of −g), in order.
+            // Keep the two lowest (of −g), in order.
             let mut c = k;
             for slot in peaks.iter_mut() {
                 if *slot == usize::MAX || vals[c] < vals[*slot] {
@@ -1871,7 +1884,12 @@ pub fn sq_cylinder(
         }
         let (mut t, mut v) = (0.0, f64::INFINITY);
         for &k in peaks.iter().filter(|&&k| k != usize::MAX) {
-            let (a, b) = (ang(k.saturating_sub(1)), ang((k + 1).min(M - 1)));
+            // The bracket between the neighbouring samples (across the seam when periodic).
+            let (a, b) = if periodic {
+                (ang(k) - step, ang(k) + step)
+            } else {
+                (ang(k.saturating_sub(1)), ang((k + 1).min(M - 1)))
+            };
             let (tk, vk) = min_1d(neg_g, a, b, 3, false, math::sqrt(p.tol));
             if vk < v {
                 (t, v) = (tk, vk);
