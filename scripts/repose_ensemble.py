@@ -47,9 +47,13 @@ def main(out, dirs):
         h = stats([float(p["heap_height_d"]) for p in per])
         n = stats([float(p["on_disk"]) for p in per])
         rows.append((c, a, h, n, per))
-    seeds = [next(iter(r.values())).get("seed", "?") for r in runs]
+    # The seed column (newer sweeps), else the directory's name.
+    seeds = [
+        next(iter(r.values())).get("seed") or os.path.basename(os.path.normpath(d))
+        for r, d in zip(runs, dirs)
+    ]
     md = [
-        f"{len(dirs)} fills (seeds {', '.join(seeds)}) per case; mean ± standard error of the "
+        f"{len(dirs)} fills ({', '.join(seeds)}) per case; mean ± standard error of the "
         "mean (sample std):",
         "",
         "| case | angle (°) | heap height (D) | on the disk | angles of the fills (°) |",
