@@ -1,5 +1,7 @@
 //! Multisphere clumps in the World (core/src/world_clump.rs): rest on a plane, free flight,
 //! no self-contacts, a symmetric collision, determinism and a settling bed.
+mod common;
+use common::same_for_any_thread_count;
 use tsubu_core::insert::{fill_random_clumps, InitialVelocity, Region};
 use tsubu_core::rigid::Quat;
 use tsubu_core::shape::clump::{ClumpTemplate, Sphere};
@@ -364,16 +366,7 @@ fn clump_world_gives_the_same_bits_twice_and_for_1_and_2_threads() {
         w.run(2000).unwrap();
         w.state_hash()
     };
-    let a = run();
-    assert_eq!(a, run(), "run to run");
-    #[cfg(feature = "rayon")]
-    for t in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .unwrap();
-        assert_eq!(pool.install(run), a, "{t} threads");
-    }
+    same_for_any_thread_count(run);
 }
 
 #[test]

@@ -617,16 +617,7 @@ fn superquadric_heap_gives_the_same_bits_twice_and_for_1_and_2_threads() {
         assert_eq!(w.sq_not_converged(), (0, 0));
         w.state_hash()
     };
-    let a = run();
-    assert_eq!(a, run(), "run to run");
-    #[cfg(feature = "rayon")]
-    for t in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .unwrap();
-        assert_eq!(pool.install(run), a, "{t} threads");
-    }
+    same_for_any_thread_count(run);
 }
 
 #[test]
@@ -1238,16 +1229,7 @@ fn contact_reuse_keeps_the_bits_and_settles_the_heap() {
         assert!(w.sq_reused() > 0, "no contact moved yet");
         (w.state_hash(), w.sq_reused())
     };
-    let a = run();
-    assert_eq!(a, run(), "run to run");
-    #[cfg(feature = "rayon")]
-    for t in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .unwrap();
-        assert_eq!(pool.install(run), a, "{t} threads");
-    }
+    same_for_any_thread_count(run);
     // A checkpoint (the reuse records are history) continues bit for bit.
     let mut w = heap_with(30, reuse);
     w.run(12_000).unwrap();

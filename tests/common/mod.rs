@@ -120,3 +120,23 @@ pub fn measure_impact(w: &mut World, r: f64, v: f64, wall: bool, id0: u32) -> Im
         rebound,
     }
 }
+
+/// `run()` twice (run to run) and, with rayon, on a pool of 1 and of 2 threads: the same
+/// result every time (the determinism check of the test suite). Returns the result.
+pub fn same_for_any_thread_count<T, F>(run: F) -> T
+where
+    T: PartialEq + std::fmt::Debug + Send,
+    F: Fn() -> T + Sync + Send,
+{
+    let a = run();
+    assert_eq!(a, run(), "run to run");
+    #[cfg(feature = "rayon")]
+    for t in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(&run), a, "{t} threads");
+    }
+    a
+}
