@@ -421,9 +421,29 @@ fn superquadric_shapes_must_match_their_bodies() {
         let mut t = v.clone();
         t["sqs"]["shape_of"][i] = s.into();
         let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
+        // (A clump member marked as an ellipsoid may be caught by its radius first.)
         assert!(
-            e.to_string().contains("shape and body template differ"),
+            e.to_string().contains("shape and body template differ")
+                || e.to_string().contains("not the bounding radius"),
             "{e}"
         );
+    }
+    // A shape whose derived bounding radius was edited, a superquadric particle whose radius
+    // is not its shape's bounding radius, solver parameters out of range.
+    let mut t = v.clone();
+    let b = t["sqs"]["shapes"][0]["bound"].as_f64().expect("shape bound");
+    t["sqs"]["shapes"][0]["bound"] = (b * 1.01).into();
+    let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
+    assert!(e.to_string().contains("superquadric shape"), "{e}");
+    let mut t = v.clone();
+    let r = t["radius"][sq].as_f64().expect("radius");
+    t["radius"][sq] = (r * 0.99).into();
+    let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
+    assert!(e.to_string().contains("bounding radius"), "{e}");
+    for (key, val) in [("tol", 0.5), ("radius_cap", 0.0), ("reuse", 0.5)] {
+        let mut t = v.clone();
+        t["sqs"]["params"][key] = val.into();
+        let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
+        assert!(e.to_string().contains("superquadric"), "{key}: {e}");
     }
 }

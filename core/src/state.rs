@@ -488,7 +488,7 @@ impl World {
             .validate(n, self.walls.len(), stride, self.clumps.templates.len())
             .map_err(corrupt)?;
         self.sqs
-            .validate_bodies(&self.clumps.body, &self.clumps.template)
+            .validate_bodies(&self.clumps.body, &self.clumps.template, &self.radius)
             .map_err(corrupt)?;
         // Consistent: take the recomputed material table, reserve capacities, rebuild scratch.
         self.materials = fresh.materials;

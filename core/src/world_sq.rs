@@ -283,6 +283,24 @@ impl Sqs {
         if !self.params.reuse_ok() {
             return Err("checkpoint superquadric contact reuse");
         }
+        // The solver parameters and the shapes as their checked constructors make them (the
+        // derived fields of a shape — reciprocal axes, bounding radius, integer exponents —
+        // included).
+        let p = self.params;
+        if SqParams::new(p.tol, p.max_iter, p.curvature, p.radius_cap)
+            .and_then(|q| q.with_reuse(p.reuse))
+            .ok()
+            != Some(p)
+        {
+            return Err("checkpoint superquadric solver parameters");
+        }
+        for s in &self.shapes {
+            let h = s.half_axes();
+            let (n1, n2) = s.exponents();
+            if Superquadric::new(h.x, h.y, h.z, n1, n2).ok() != Some(*s) {
+                return Err("checkpoint superquadric shape");
+            }
+        }
         if self.template0 as usize + self.shapes.len() != templates {
             return Err("checkpoint superquadrics (shape templates)");
         }
@@ -320,12 +338,22 @@ impl Sqs {
         &self,
         body: &[u32],
         template: &[u32],
+        radius: &[f64],
     ) -> core::result::Result<(), &'static str> {
         if !self.on() {
             return Ok(());
         }
-        if body.len() != self.shape_of.len() {
+        if body.len() != self.shape_of.len() || radius.len() != self.shape_of.len() {
             return Err("checkpoint superquadric shapes (no body per particle)");
+        }
+        // A superquadric's particle row has its shape's bounding radius.
+        for (&s, &r) in self.shape_of.iter().zip(radius) {
+            if s != NO_SHAPE && self.shapes.get(s as usize).map(|x| x.bounding_radius()) != Some(r)
+            {
+                return Err(
+                    "checkpoint superquadric shapes (particle radius is not the bounding radius)",
+                );
+            }
         }
         for (&s, &b) in self.shape_of.iter().zip(body) {
             let t = if b == crate::world_clump::NO_BODY {
