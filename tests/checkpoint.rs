@@ -431,7 +431,9 @@ fn superquadric_shapes_must_match_their_bodies() {
     // A shape whose derived bounding radius was edited, a superquadric particle whose radius
     // is not its shape's bounding radius, solver parameters out of range.
     let mut t = v.clone();
-    let b = t["sqs"]["shapes"][0]["bound"].as_f64().expect("shape bound");
+    let b = t["sqs"]["shapes"][0]["bound"]
+        .as_f64()
+        .expect("shape bound");
     t["sqs"]["shapes"][0]["bound"] = (b * 1.01).into();
     let e = checkpoint::from_str(&retag(head, &t.to_string())).expect_err("must fail");
     assert!(e.to_string().contains("superquadric shape"), "{e}");
