@@ -280,9 +280,6 @@ impl Sqs {
         let l = &self.lists;
         let hs = self.hstride(stride);
         let ns = self.shapes.len() as u32;
-        if !self.params.reuse_ok() {
-            return Err("checkpoint superquadric contact reuse");
-        }
         // The solver parameters and the shapes as their checked constructors make them (the
         // derived fields of a shape — reciprocal axes, bounding radius, integer exponents —
         // included).
@@ -402,6 +399,17 @@ struct Hit {
     normal: V3,
     delta: f64,
     r_star: f64,
+}
+
+impl Hit {
+    fn of(c: &SqContact) -> Hit {
+        Hit {
+            point: c.point,
+            normal: c.normal,
+            delta: c.overlap,
+            r_star: c.radius_eff,
+        }
+    }
 }
 
 impl World {
@@ -586,6 +594,11 @@ impl World {
         }
     }
 
+    /// Centre and orientation of particle `i` (a pose of the narrow phase).
+    fn sq_pose(&self, i: usize) -> Pose {
+        Pose::new(self.pos[i], self.sq_orientation(i))
+    }
+
     /// Build the superquadric list into the back buffer (called by the rebuild after the sphere
     /// list; `perm` new → old index, `cell_of`/`cell_start` the new grid). No state changes;
     /// a capacity error leaves everything as it was.
@@ -747,8 +760,8 @@ impl World {
     /// history `h` (read only).
     fn sq_pair_solve(&self, a: usize, b: usize, h: &[f64], params: &SqParams) -> SqOutcome {
         let stride = self.stride as usize;
-        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
-        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        let pa = self.sq_pose(a);
+        let pb = self.sq_pose(b);
         let warm = if h[stride + 4] == 1.0 {
             Some(Warm {
                 x0_a: V3::new(h[stride], h[stride + 1], h[stride + 2]),
@@ -814,7 +827,7 @@ impl World {
         params: &SqParams,
     ) -> (bool, Option<SqWallContact>) {
         let sh = self.sq_shape_of(p);
-        let pose = Pose::new(self.pos[p], self.sq_orientation(p));
+        let pose = self.sq_pose(p);
         match self.walls[w].shape {
             WallShape::Plane { point, normal } => {
                 (true, sq_plane(&sh, &pose, point + off, normal, params))
@@ -955,12 +968,9 @@ impl World {
             let h = &l.hist[k * hs..(k + 1) * hs];
             let hit = match self.sq_pair_geo(a, b, h, &params) {
                 PairGeo::Reused(hit) => Some(hit),
-                PairGeo::Solved(o) if o.status == SqStatus::Contact => o.contact.map(|c| Hit {
-                    point: c.point,
-                    normal: c.normal,
-                    delta: c.overlap,
-                    r_star: c.radius_eff,
-                }),
+                PairGeo::Solved(o) if o.status == SqStatus::Contact => {
+                    o.contact.map(|c| Hit::of(&c))
+                }
                 PairGeo::Solved(_) => None,
             };
             if let Some(hit) = hit {
@@ -1039,12 +1049,7 @@ impl World {
                     if reuse {
                         self.set_reuse(a, b, &c, &mut h[r0..r0 + REUSE_LEN]);
                     }
-                    Hit {
-                        point: c.point,
-                        normal: c.normal,
-                        delta: c.overlap,
-                        r_star: c.radius_eff,
-                    }
+                    Hit::of(&c)
                 })
             }
         };
@@ -1073,8 +1078,8 @@ impl World {
 
     /// Write the reuse record `r` (flag, then [`SqReuse`]) of a contact solved now.
     fn set_reuse(&self, a: usize, b: usize, c: &SqContact, r: &mut [f64]) {
-        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
-        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        let pa = self.sq_pose(a);
+        let pb = self.sq_pose(b);
         r[0] = 1.0;
         SqReuse::new(c, &pa, &pb).to_slice(&mut r[1..]);
     }
@@ -1082,17 +1087,12 @@ impl World {
     /// The contact of the reuse record `r` moved to the bodies' poses now
     /// ([`SqReuse::moved`], thresholds `eps` × the smaller bounding radius and `eps` rad).
     fn sq_moved(&self, a: usize, b: usize, r: &[f64], eps: f64) -> Option<Hit> {
-        let pa = Pose::new(self.pos[a], self.sq_orientation(a));
-        let pb = Pose::new(self.pos[b], self.sq_orientation(b));
+        let pa = self.sq_pose(a);
+        let pb = self.sq_pose(b);
         let len = eps * math::min(self.radius[a], self.radius[b]);
         SqReuse::from_slice(&r[1..])
             .moved(&pa, &pb, len, eps)
-            .map(|c| Hit {
-                point: c.point,
-                normal: c.normal,
-                delta: c.overlap,
-                r_star: c.radius_eff,
-            })
+            .map(|c| Hit::of(&c))
     }
 
     /// The contact law of a pair contact `c` (history `h` updated), as an output to apply.

@@ -964,11 +964,6 @@ impl SqParams {
         in_range("superquadric contact reuse", reuse, 0.0, 0.01, "0 ..= 0.01")?;
         Ok(SqParams { reuse, ..self })
     }
-
-    /// Whether `reuse` is a valid value (a checkpoint check).
-    pub(crate) fn reuse_ok(&self) -> bool {
-        (0.0..=0.01).contains(&self.reuse)
-    }
 }
 
 /// Warm start: the previous step's midway point and multiplier. The point is kept relative to
@@ -1846,8 +1841,7 @@ pub fn sq_cylinder(
         // from the axis (±asin(rb/ρ_c)); the whole circle if the body reaches over the axis.
         // RIM_SAMPLES samples of it, then golden section about each of the two best local
         // maxima among them (the corners of a flat face give nearly equal ones).
-        const M: usize = RIM_SAMPLES as usize;
-        // (start, step, periodic): M samples of the window, or M over the whole circle.
+        const M: u32 = RIM_SAMPLES;
         let (lo, step, periodic) = if rho_c > rb {
             let half_angle = math::atan2(rb, math::sqrt(rho_c * rho_c - rb * rb));
             let w = math::min(1.2 * half_angle, 0.5 * math::PI);
@@ -1855,46 +1849,7 @@ pub fn sq_cylinder(
         } else {
             (-math::PI, 2.0 * math::PI / M as f64, true)
         };
-        let ang = |k: usize| lo + step * k as f64;
-        let mut vals = [0.0f64; M];
-        for (k, v) in vals.iter_mut().enumerate() {
-            *v = neg_g(ang(k));
-        }
-        let (prev, next) = (
-            |k: usize| if k == 0 { M - 1 } else { k - 1 },
-            |k: usize| if k == M - 1 { 0 } else { k + 1 },
-        );
-        let mut peaks = [usize::MAX; 2];
-        for k in 0..M {
-            let lo_ok = (k == 0 && !periodic) || vals[k] <= vals[prev(k)];
-            let hi_ok = (k == M - 1 && !periodic) || vals[k] <= vals[next(k)];
-            if !(lo_ok && hi_ok && vals[k].is_finite()) {
-                continue;
-            }
-            // Keep the two lowest (of −g), in order.
-            let mut c = k;
-            for slot in peaks.iter_mut() {
-                if *slot == usize::MAX || vals[c] < vals[*slot] {
-                    core::mem::swap(slot, &mut c);
-                    if c == usize::MAX {
-                        break;
-                    }
-                }
-            }
-        }
-        let (mut t, mut v) = (0.0, f64::INFINITY);
-        for &k in peaks.iter().filter(|&&k| k != usize::MAX) {
-            // The bracket between the neighbouring samples (across the seam when periodic).
-            let (a, b) = if periodic {
-                (ang(k) - step, ang(k) + step)
-            } else {
-                (ang(k.saturating_sub(1)), ang((k + 1).min(M - 1)))
-            };
-            let (tk, vk) = min_1d(neg_g, a, b, 3, false, math::sqrt(p.tol));
-            if vk < v {
-                (t, v) = (tk, vk);
-            }
-        }
+        let (t, v) = min_1d_two_best(neg_g, lo, step, periodic, math::sqrt(p.tol));
         it += evals.get();
         if !v.is_finite() {
             return out(None, it, false);
@@ -1990,6 +1945,60 @@ fn min_1d(
     } else {
         (x, v)
     }
+}
+
+/// Minimum of `f` from `RIM_SAMPLES` samples `lo + k step` (`periodic`: the samples span one
+/// period and the neighbours of an end sample wrap round), then golden section (`min_1d` on
+/// the two neighbouring intervals) about each of the two lowest local minima among the
+/// samples — for functions with nearly equal minima a few samples apart. Returns the argument
+/// and the value (`+∞` when no sample is finite).
+fn min_1d_two_best(
+    f: impl Fn(f64) -> f64,
+    lo: f64,
+    step: f64,
+    periodic: bool,
+    tol: f64,
+) -> (f64, f64) {
+    const M: usize = RIM_SAMPLES as usize;
+    let ang = |k: usize| lo + step * k as f64;
+    let mut vals = [0.0f64; M];
+    for (k, v) in vals.iter_mut().enumerate() {
+        *v = f(ang(k));
+    }
+    let prev = |k: usize| if k == 0 { M - 1 } else { k - 1 };
+    let next = |k: usize| if k == M - 1 { 0 } else { k + 1 };
+    let mut peaks = [usize::MAX; 2];
+    for k in 0..M {
+        let lo_ok = (k == 0 && !periodic) || vals[k] <= vals[prev(k)];
+        let hi_ok = (k == M - 1 && !periodic) || vals[k] <= vals[next(k)];
+        if !(lo_ok && hi_ok && vals[k].is_finite()) {
+            continue;
+        }
+        // Keep the two lowest, in order.
+        let mut c = k;
+        for slot in peaks.iter_mut() {
+            if *slot == usize::MAX || vals[c] < vals[*slot] {
+                core::mem::swap(slot, &mut c);
+                if c == usize::MAX {
+                    break;
+                }
+            }
+        }
+    }
+    let (mut t, mut v) = (0.0, f64::INFINITY);
+    for &k in peaks.iter().filter(|&&k| k != usize::MAX) {
+        // The bracket between the neighbouring samples (across the seam when periodic).
+        let (a, b) = if periodic {
+            (ang(k) - step, ang(k) + step)
+        } else {
+            (ang(k.saturating_sub(1)), ang((k + 1).min(M - 1)))
+        };
+        let (tk, vk) = min_1d(&f, a, b, 3, false, tol);
+        if vk < v {
+            (t, v) = (tk, vk);
+        }
+    }
+    (t, v)
 }
 
 /// Superquadric against a circle edge — the rim of a disk or an end of a finite cylinder:
