@@ -167,6 +167,6 @@ fn golden_hashes() {
     assert!(bad.is_empty(), "golden hashes moved:\n{}", bad.join("\n"));
 }
 
-const GOLDEN_NONE: u64 = 0x18424c8d771caeaf;
-const GOLDEN_CDT: u64 = 0xda7b1033da5228b8;
-const GOLDEN_EPSD: u64 = 0x7f7123aaed7cf7da;
+const GOLDEN_NONE: u64 = 0x69e634f1d22b3c27;
+const GOLDEN_CDT: u64 = 0x553e37b86682674c;
+const GOLDEN_EPSD: u64 = 0xad5e7cf1ae3e084a;

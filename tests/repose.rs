@@ -1,15 +1,21 @@
 //! The reduced angle-of-repose test (src/repose.rs; seed §4.2): 300 particles in a cylinder of
-//! radius 5 D on a disk of the same radius, lifted at 0.2 √(gD). The angle of repose and the
-//! heap height must grow with the protruding coefficient β, and spheres without rolling
-//! friction (equal volume to the β = 0.5 clump) must give a lower heap than β = 0.5 clumps.
+//! radius 5 D on a disk of the same radius, lifted at 0.2 √(gD). Over an ensemble of fills, the
+//! angle of repose and the heap height must grow with the protruding coefficient β; spheres
+//! without rolling friction (equal volume to the β = 0.5 clump) flow off the disk, clumps stay.
 //!
-//! Measured at commit time (loaded 2-core machine, 57 s for the three cases): spheres 0.0° (6
-//! left on the disk, all touching it: height 0.69 D = their radius), β = 0.2: 2.4°, height
-//! 1.22 D, 32 on the disk; β = 0.5: 7.3°, height 1.78 D, 35 on the disk (with a faster lift,
-//! 0.5 √(gD): 3.3° and 9.5°). The margins below are about half the measured differences; a
-//! shape-blind result (all cases equal within noise) fails them. The angles are low because
-//! these clumps are round: one β = 0.5 clump on a plane already tips at 9° (see
-//! tests/clump_world.rs), and the heap is two to three particles high on a 5 D disk.
+//! A single fill of 300 particles is too small to rank β = 0.2 against β = 0.5: the heap is
+//! two or three particles high, and a change of the summation order of the forces (bits only)
+//! moved one fill's β = 0.5 angle from 7.3° to 1.5° and its β = 0.2 height from 1.22 D to
+//! 0.57 D. The test therefore compares the means over four fill seeds (2026, 1, 2, 3).
+//! Measured at commit time (release CLI, `tsubu repose --n 300 --radius 5 --betas 0.2,0.5
+//! --seed S`, the same cases): spheres 0.0°, height 0.69 D (= their radius: 2–5 left, all
+//! touching the disk); β = 0.2: angles 1.6 / 5.4 / 0.0 / −0.1° (mean 1.7°), heights
+//! 1.24 / 1.48 / 0.57 / 0.57 D (mean 0.97 D), 28–35 on the disk; β = 0.5: 1.5 / 14.5 / 14.1 /
+//! 8.7° (mean 9.7°), 1.57 / 1.95 / 1.79 / 1.85 D (mean 1.79 D), 33–38 on the disk. The margins
+//! below are about half the measured differences of the means; a shape-blind result fails
+//! them. The angles are low because these clumps are round: one β = 0.5 clump on a plane
+//! already tips at 9° (see tests/clump_world.rs). The full-size ensemble is in
+//! benches/repose_ensemble/.
 use tsubu::repose::{run, Outcome, Params, Shape, SqKind};
 
 fn case(shape: Shape) -> Outcome {
@@ -42,37 +48,87 @@ fn angle(o: &Outcome) -> f64 {
     }
 }
 
+/// The case for each fill seed, two at a time (each on a one-thread pool).
+fn ensemble(shape: Shape, seeds: &[u64]) -> Vec<Outcome> {
+    let one = |seed: u64| {
+        let mut p = Params::reduced(shape, 300);
+        p.seed = seed;
+        #[cfg(feature = "rayon")]
+        let o = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| run(&p))
+            .unwrap();
+        #[cfg(not(feature = "rayon"))]
+        let o = run(&p).unwrap();
+        println!(
+            "{} seed {seed}: on disk {}, heap height {:.2} D, angle {:.1} deg",
+            o.label,
+            o.on_disk,
+            o.heap_height / 0.01,
+            o.angle_deg
+        );
+        o
+    };
+    let mut out = Vec::new();
+    for pair in seeds.chunks(2) {
+        std::thread::scope(|sc| {
+            let hs: Vec<_> = pair.iter().map(|&s| sc.spawn(move || one(s))).collect();
+            for h in hs {
+                out.push(h.join().unwrap());
+            }
+        });
+    }
+    out
+}
+
+fn mean(v: &[Outcome], f: impl Fn(&Outcome) -> f64) -> f64 {
+    v.iter().map(f).sum::<f64>() / v.len() as f64
+}
+
 #[test]
 fn repose_angle_grows_with_beta_and_spheres_flow_out() {
     let d = 0.01;
+    let seeds = [2026, 1, 2, 3];
     let sphere = case(Shape::Sphere { beta_volume: 0.5 });
-    let b02 = case(Shape::Clump { beta: 0.2 });
-    let b05 = case(Shape::Clump { beta: 0.5 });
+    let b02 = ensemble(Shape::Clump { beta: 0.2 }, &seeds);
+    let b05 = ensemble(Shape::Clump { beta: 0.5 }, &seeds);
+    let (a02, a05) = (mean(&b02, angle), mean(&b05, angle));
+    let (h02, h05) = (mean(&b02, |o| o.heap_height), mean(&b05, |o| o.heap_height));
     assert!(
-        angle(&b05) > angle(&b02) + 2.0,
-        "angle grows with beta: {:.1} (0.5) vs {:.1} (0.2)",
-        angle(&b05),
-        angle(&b02)
+        a05 > a02 + 4.0,
+        "mean angle grows with beta: {a05:.1} (0.5) vs {a02:.1} (0.2)"
     );
     assert!(
-        angle(&b05) > angle(&sphere) + 4.0,
-        "beta = 0.5 clumps pile steeper than rolling spheres: {:.1} vs {:.1}",
-        angle(&b05),
+        a05 > angle(&sphere) + 4.0,
+        "beta = 0.5 clumps pile steeper than rolling spheres: {a05:.1} vs {:.1}",
         angle(&sphere)
     );
     assert!(
-        b05.heap_height > b02.heap_height + 0.2 * d,
-        "heap height grows with beta: {:.2} D vs {:.2} D",
-        b05.heap_height / d,
-        b02.heap_height / d
+        h05 > h02 + 0.4 * d,
+        "mean heap height grows with beta: {:.2} D vs {:.2} D",
+        h05 / d,
+        h02 / d
     );
-    assert!(b02.heap_height > sphere.heap_height + 0.2 * d);
     assert!(
-        b05.on_disk > 3 * sphere.on_disk.max(1),
-        "clumps stay on the disk"
+        h05 > sphere.heap_height + 0.5 * d,
+        "beta = 0.5 clumps pile higher than spheres: {:.2} D vs {:.2} D",
+        h05 / d,
+        sphere.heap_height / d
     );
-    // A heap at rest (kinetic energy per particle on the disk below 1e-4 m g D).
-    for o in [&sphere, &b02, &b05] {
+    // Spheres roll off; clumps of either beta stay, in every fill.
+    for o in b02.iter().chain(&b05) {
+        assert!(
+            o.on_disk > 3 * sphere.on_disk.max(1),
+            "{}: {} on the disk vs {} spheres",
+            o.label,
+            o.on_disk,
+            sphere.on_disk
+        );
+    }
+    // Heaps at rest (kinetic energy per particle on the disk below 1e-4 m g D).
+    for o in b02.iter().chain(&b05).chain([&sphere]) {
         assert!(
             o.final_ke < 1e-4,
             "{}: still moving ({:.1e} m g D)",

@@ -370,7 +370,7 @@ pub(crate) mod lanes {
     use crate::math;
     use crate::par::CONTACT_CHUNK;
     use crate::vec3::V3;
-    use crate::world::PairOut;
+    use crate::world::Spill;
 
     /// Contacts per batch.
     pub(crate) const BATCH: usize = 64;
@@ -526,16 +526,31 @@ pub(crate) mod lanes {
         }
     }
 
-    /// Evaluate one chunk of the pair list (`out.len()` pairs from `base`): forces and torques
-    /// into `out`, history advanced by `dt_hist` in `hist` (`stride` values per pair). Returns the
-    /// lowest pair index whose overlap exceeds `lim` times the smaller radius (`u32::MAX` for
-    /// none).
+    /// What one particle block of the pair pass writes: the forces and torques of its
+    /// particles `p0..p0 + force.len()` (already holding their base loads), and the block's
+    /// spill slots (one per list pair whose partner lies outside the block, in pair order, then
+    /// one spare slot).
+    pub(crate) struct BlockOut<'a> {
+        pub(crate) p0: usize,
+        pub(crate) force: &'a mut [V3],
+        pub(crate) torque: &'a mut [V3],
+        pub(crate) spill: &'a mut [Spill],
+    }
+
+    /// Evaluate the pairs `k0..k1` (the rows of one particle block, see [`BlockOut`]) and add
+    /// each contact's force and torques to its two particles in pair order: directly where the
+    /// particle is in the block, into the pair's spill slot (force on the owner, torque on the
+    /// partner) where the partner is not. Pairs not in contact add nothing, forget their history
+    /// and leave a zero spill slot. History is advanced by `dt_hist` in `hist` (the block's rows,
+    /// `stride` values per pair). Returns the lowest pair index whose overlap exceeds `lim`
+    /// times the smaller radius (`u32::MAX` for none).
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn pair_chunk(
+    pub(crate) fn pair_block(
         model: &ContactModel,
         p: &PairInputs,
-        base: usize,
-        out: &mut [PairOut],
+        k0: usize,
+        k1: usize,
+        out: BlockOut,
         hist: &mut [f64],
         stride: usize,
         dt_hist: f64,
@@ -545,41 +560,21 @@ pub(crate) mod lanes {
         let ro = model.rolling_offset();
         let tang = model.tangential == Tangential::History;
         let epsd = model.rolling == Rolling::ElasticPlastic;
-        // Screen: pairs not in contact get zero output and history; the others are queued.
-        let mut idx = [0u16; CONTACT_CHUNK];
-        let mut m = 0usize;
-        let len = out.len().min(CONTACT_CHUNK);
+        let mut bad = u32::MAX;
         // All particle arrays cut to the same length, and indices clamped into it (they always
         // are in range: the lists are built and checked that way), so that the loads below
         // need no bounds checks.
         let np = p.pos.len();
-        if np == 0 || len == 0 {
-            return u32::MAX;
+        if np == 0 || k1 <= k0 {
+            return bad;
         }
         let last = np - 1;
         let (pos, vel, omega) = (p.pos, &p.vel[..np], &p.omega[..np]);
         let (radius, mass, material) = (&p.radius[..np], &p.mass[..np], &p.material[..np]);
-        let (pi_, pj_) = (&p.pair_i[base..base + len], &p.pair_j[base..base + len]);
-        let hist = &mut hist[..len * stride];
-        for l in 0..len {
-            let i = (pi_[l] as usize).min(last);
-            let j = (pj_[l] as usize).min(last);
-            let d = pos[j] - pos[i];
-            let sum = radius[i] + radius[j];
-            if d.norm2() >= sum * sum {
-                for x in hist[l * stride..l * stride + hl].iter_mut() {
-                    *x = 0.0;
-                }
-                out[l] = PairOut::default();
-            } else {
-                idx[m] = l as u16;
-                m += 1;
-            }
-        }
-        let mut bad = u32::MAX;
-        if m == 0 {
-            return bad;
-        }
+        let (p0, nb) = (out.p0, out.force.len());
+        let (force, torque, spill) = (out.force, out.torque, out.spill);
+        let nk = k1 - k0;
+        let hist = &mut hist[..nk * stride];
         let mut b = Batch::new();
         // One material (the common case): the pair coefficients are the same for every lane.
         let uniform = p.materials.len() == 1;
@@ -594,101 +589,148 @@ pub(crate) mod lanes {
             b.coh = [c.cohesion; BATCH];
             b.ktkn = [c.kt_over_kn; BATCH];
         }
-        let mut g = 0;
-        while g < m {
-            let cnt = BATCH.min(m - g);
-            // Gather (spare lanes repeat the batch's last contact).
-            for q in 0..BATCH {
-                let l = (idx[g + q.min(cnt - 1)] as usize).min(len - 1);
-                let i = (pi_[l] as usize).min(last);
-                let j = (pj_[l] as usize).min(last);
-                let (xi, xj) = (pos[i], pos[j]);
-                b.d[0][q] = xj.x - xi.x;
-                b.d[1][q] = xj.y - xi.y;
-                b.d[2][q] = xj.z - xi.z;
-                b.ri[q] = radius[i];
-                b.rj[q] = radius[j];
-                b.mi[q] = mass[i];
-                b.mj[q] = mass[j];
-                let (vi, vj, wi, wj) = (vel[i], vel[j], omega[i], omega[j]);
-                b.vi[0][q] = vi.x;
-                b.vi[1][q] = vi.y;
-                b.vi[2][q] = vi.z;
-                b.vj[0][q] = vj.x;
-                b.vj[1][q] = vj.y;
-                b.vj[2][q] = vj.z;
-                b.wi[0][q] = wi.x;
-                b.wi[1][q] = wi.y;
-                b.wi[2][q] = wi.z;
-                b.wj[0][q] = wj.x;
-                b.wj[1][q] = wj.y;
-                b.wj[2][q] = wj.z;
-                if !uniform {
-                    let c = p.materials.coeffs(material[i], material[j]);
-                    b.e_star[q] = c.e_star;
-                    b.g_star[q] = c.g_star;
-                    b.damp[q] = c.damp;
-                    b.fric[q] = c.friction;
-                    b.rf[q] = c.rolling_friction;
-                    b.rd[q] = c.rolling_damping;
-                    b.coh[q] = c.cohesion;
-                    b.ktkn[q] = c.kt_over_kn;
+        // Contacts queued for the batches: list offset from `k0`, and spill slot (or NO_SLOT).
+        const NO_SLOT: u32 = u32::MAX;
+        let mut idx = [0u32; CONTACT_CHUNK + 1];
+        let mut slot = [NO_SLOT; CONTACT_CHUNK + 1];
+        let mut next_slot = 0usize;
+        let Some(dummy) = spill.len().checked_sub(1) else {
+            return bad;
+        };
+        let mut s0 = k0;
+        while s0 < k1 {
+            let s1 = k1.min(s0 + CONTACT_CHUNK);
+            // Screen (branch-free: contact or not is a coin toss in a dense bed): pairs not in
+            // contact get zero history and a zero spill slot; every pair is written to the queue
+            // and only pairs in contact advance it. Pairs inside the block use the spare last
+            // slot (`dummy`) as a sink, which the gather never reads.
+            let mut m = 0usize;
+            for k in s0..s1 {
+                let l = k - k0;
+                let i = (p.pair_i[k] as usize).min(last);
+                let j = (p.pair_j[k] as usize).min(last);
+                let ext = j.wrapping_sub(p0) >= nb;
+                let sl = if ext { next_slot.min(dummy) } else { dummy };
+                next_slot += ext as usize;
+                let d = pos[j] - pos[i];
+                let sum = radius[i] + radius[j];
+                let touch = d.norm2() < sum * sum;
+                for x in hist[l * stride..l * stride + hl].iter_mut() {
+                    *x = sel(touch, *x, 0.0);
                 }
-                if tang {
-                    let h = &hist[l * stride..l * stride + 3];
-                    b.ht[0][q] = h[0];
-                    b.ht[1][q] = h[1];
-                    b.ht[2][q] = h[2];
-                }
-                if epsd {
-                    let h = &hist[l * stride + ro..l * stride + ro + 3];
-                    b.hr[0][q] = h[0];
-                    b.hr[1][q] = h[1];
-                    b.hr[2][q] = h[2];
-                }
+                spill[sl] = Spill::default();
+                idx[m] = l as u32;
+                slot[m] = if ext { sl as u32 } else { NO_SLOT };
+                m += touch as usize;
             }
-            compute(model, &mut b, dt_hist, lim);
-            // Scatter.
-            for q in 0..cnt {
-                let l = (idx[g + q] as usize).min(len - 1);
-                if b.bad[q] {
-                    bad = bad.min((base + l) as u32);
-                }
-                let (ai, aj) = (b.ai[q], b.aj[q]);
-                let (nx, ny, nz) = (b.n[0][q], b.n[1][q], b.n[2][q]);
-                let (mut fx, mut fy, mut fz) = (b.f[0][q], b.f[1][q], b.f[2][q]);
-                let (mut rx, mut ry, mut rz) = (b.roll[0][q], b.roll[1][q], b.roll[2][q]);
-                // Contacts with δ <= 0 (possible only by rounding) give nothing and forget
-                // their history, as in `contact_force`.
-                if b.delta[q] <= 0.0 {
-                    (fx, fy, fz, rx, ry, rz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-                    for c in 0..3 {
-                        b.ht[c][q] = 0.0;
-                        b.hr[c][q] = 0.0;
+            let mut g = 0;
+            while g < m {
+                let cnt = BATCH.min(m - g);
+                // Gather (spare lanes repeat the batch's last contact).
+                for q in 0..BATCH {
+                    let l = (idx[g + q.min(cnt - 1)] as usize).min(nk - 1);
+                    let k = k0 + l;
+                    let i = (p.pair_i[k] as usize).min(last);
+                    let j = (p.pair_j[k] as usize).min(last);
+                    let (xi, xj) = (pos[i], pos[j]);
+                    b.d[0][q] = xj.x - xi.x;
+                    b.d[1][q] = xj.y - xi.y;
+                    b.d[2][q] = xj.z - xi.z;
+                    b.ri[q] = radius[i];
+                    b.rj[q] = radius[j];
+                    b.mi[q] = mass[i];
+                    b.mj[q] = mass[j];
+                    let (vi, vj, wi, wj) = (vel[i], vel[j], omega[i], omega[j]);
+                    b.vi[0][q] = vi.x;
+                    b.vi[1][q] = vi.y;
+                    b.vi[2][q] = vi.z;
+                    b.vj[0][q] = vj.x;
+                    b.vj[1][q] = vj.y;
+                    b.vj[2][q] = vj.z;
+                    b.wi[0][q] = wi.x;
+                    b.wi[1][q] = wi.y;
+                    b.wi[2][q] = wi.z;
+                    b.wj[0][q] = wj.x;
+                    b.wj[1][q] = wj.y;
+                    b.wj[2][q] = wj.z;
+                    if !uniform {
+                        let c = p.materials.coeffs(material[i], material[j]);
+                        b.e_star[q] = c.e_star;
+                        b.g_star[q] = c.g_star;
+                        b.damp[q] = c.damp;
+                        b.fric[q] = c.friction;
+                        b.rf[q] = c.rolling_friction;
+                        b.rd[q] = c.rolling_damping;
+                        b.coh[q] = c.cohesion;
+                        b.ktkn[q] = c.kt_over_kn;
+                    }
+                    if tang {
+                        let h = &hist[l * stride..l * stride + 3];
+                        b.ht[0][q] = h[0];
+                        b.ht[1][q] = h[1];
+                        b.ht[2][q] = h[2];
+                    }
+                    if epsd {
+                        let h = &hist[l * stride + ro..l * stride + ro + 3];
+                        b.hr[0][q] = h[0];
+                        b.hr[1][q] = h[1];
+                        b.hr[2][q] = h[2];
                     }
                 }
-                // n × F.
-                let cx = ny * fz - nz * fy;
-                let cy = nz * fx - nx * fz;
-                let cz = nx * fy - ny * fx;
-                out[l] = PairOut {
-                    f: V3::new(fx, fy, fz),
-                    ti: V3::new(cx * ai + rx, cy * ai + ry, cz * ai + rz),
-                    tj: V3::new(cx * aj - rx, cy * aj - ry, cz * aj - rz),
-                };
-                let h = &mut hist[l * stride..l * stride + hl];
-                if tang {
-                    h[0] = b.ht[0][q];
-                    h[1] = b.ht[1][q];
-                    h[2] = b.ht[2][q];
+                compute(model, &mut b, dt_hist, lim);
+                // Scatter, in pair order.
+                for q in 0..cnt {
+                    let l = (idx[g + q] as usize).min(nk - 1);
+                    let k = k0 + l;
+                    if b.bad[q] {
+                        bad = bad.min(k as u32);
+                    }
+                    let (ai, aj) = (b.ai[q], b.aj[q]);
+                    let (nx, ny, nz) = (b.n[0][q], b.n[1][q], b.n[2][q]);
+                    let (mut fx, mut fy, mut fz) = (b.f[0][q], b.f[1][q], b.f[2][q]);
+                    let (mut rx, mut ry, mut rz) = (b.roll[0][q], b.roll[1][q], b.roll[2][q]);
+                    // Contacts with δ <= 0 (possible only by rounding) give nothing and forget
+                    // their history, as in `contact_force`.
+                    if b.delta[q] <= 0.0 {
+                        (fx, fy, fz, rx, ry, rz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+                        for c in 0..3 {
+                            b.ht[c][q] = 0.0;
+                            b.hr[c][q] = 0.0;
+                        }
+                    }
+                    // n × F.
+                    let cx = ny * fz - nz * fy;
+                    let cy = nz * fx - nx * fz;
+                    let cz = nx * fy - ny * fx;
+                    let f = V3::new(fx, fy, fz);
+                    let ti = V3::new(cx * ai + rx, cy * ai + ry, cz * ai + rz);
+                    let tj = V3::new(cx * aj - rx, cy * aj - ry, cz * aj - rz);
+                    let li = (p.pair_i[k] as usize).wrapping_sub(p0).min(nb - 1);
+                    force[li] += f;
+                    torque[li] += ti;
+                    let sl = slot[g + q];
+                    if sl == NO_SLOT {
+                        let lj = (p.pair_j[k] as usize).wrapping_sub(p0).min(nb - 1);
+                        force[lj] -= f;
+                        torque[lj] += tj;
+                    } else {
+                        spill[(sl as usize).min(dummy)] = Spill { f, t: tj };
+                    }
+                    let h = &mut hist[l * stride..l * stride + hl];
+                    if tang {
+                        h[0] = b.ht[0][q];
+                        h[1] = b.ht[1][q];
+                        h[2] = b.ht[2][q];
+                    }
+                    if epsd {
+                        h[ro] = b.hr[0][q];
+                        h[ro + 1] = b.hr[1][q];
+                        h[ro + 2] = b.hr[2][q];
+                    }
                 }
-                if epsd {
-                    h[ro] = b.hr[0][q];
-                    h[ro + 1] = b.hr[1][q];
-                    h[ro + 2] = b.hr[2][q];
-                }
+                g += BATCH;
             }
-            g += BATCH;
+            s0 = s1;
         }
         bad
     }

@@ -197,10 +197,12 @@ impl World {
         a.lists(&self.lists);
         let s = &self.scratch;
         a.lists(&s.back);
-        a.v(&s.pair_out);
+        a.v(&s.spill);
+        a.v(&s.spill_start);
         a.v(&s.wall_out);
-        a.v(&s.rev_start);
-        a.v(&s.rev_k);
+        a.v(&s.srev_start);
+        a.v(&s.srev_slot);
+        a.v(&s.cell_rank);
         a.v(&s.cell_start);
         a.v(&s.cell_of);
         a.v(&s.perm);

@@ -186,11 +186,13 @@ pub struct Stats {
     pub list_builds: u64,
 }
 
+/// A pair contact's contribution to a partner outside the owner's particle block (the force
+/// on the owner, `f`, the partner takes `-f`; the torque on the partner, `t`), written by the
+/// owner's block and added by the partner's in the gather pass.
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct PairOut {
+pub(crate) struct Spill {
     pub(crate) f: V3,
-    pub(crate) ti: V3,
-    pub(crate) tj: V3,
+    pub(crate) t: V3,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -232,6 +234,39 @@ impl Grid {
     pub(crate) fn index(&self, c: (u32, u32, u32)) -> u32 {
         c.0 + self.nx * (c.1 + self.ny * c.2)
     }
+
+    /// The rank of every cell (by [`Grid::index`]) in the Morton order of its coordinates (bits
+    /// of x, y, z interleaved, x lowest): neighbouring cells get nearby ranks, and a run of
+    /// consecutive ranks covers a compact region. Computed at creation (it allocates).
+    pub(crate) fn morton_ranks(&self) -> Vec<u32> {
+        fn spread(v: u32) -> u64 {
+            // Bits of v at every third position (21 bits suffice for any grid that fits u32).
+            let mut x = u64::from(v) & 0x1f_ffff;
+            x = (x | (x << 32)) & 0x1f00000000ffff;
+            x = (x | (x << 16)) & 0x1f0000ff0000ff;
+            x = (x | (x << 8)) & 0x100f00f00f00f00f;
+            x = (x | (x << 4)) & 0x10c30c30c30c30c3;
+            x = (x | (x << 2)) & 0x1249249249249249;
+            x
+        }
+        let n = (self.nx * self.ny * self.nz) as usize;
+        let mut code: Vec<(u64, u32)> = Vec::with_capacity(n);
+        for z in 0..self.nz {
+            for y in 0..self.ny {
+                for x in 0..self.nx {
+                    let m = spread(x) | (spread(y) << 1) | (spread(z) << 2);
+                    code.push((m, self.index((x, y, z))));
+                }
+            }
+        }
+        // Codes are distinct, so the order is unique.
+        code.sort_unstable();
+        let mut rank = alloc::vec![0u32; n];
+        for (r, &(_, c)) in code.iter().enumerate() {
+            rank[c as usize] = r as u32;
+        }
+        rank
+    }
 }
 
 /// Verlet-list storage (compressed rows by owner particle). Two of these are kept and swapped at
@@ -252,13 +287,19 @@ pub(crate) struct Lists {
 }
 
 impl Lists {
-    fn with_capacity(c: &Capacity, stride: usize) -> Lists {
+    /// Lists reserved to capacity; `pair_hist` only with `pair_history` (the back buffer
+    /// carries pair history in place, see [`World::rebuild`]).
+    fn with_capacity(c: &Capacity, stride: usize, pair_history: bool) -> Lists {
         let n = c.particles as usize + 1;
         Lists {
             pair_start: Vec::with_capacity(n),
             pair_i: Vec::with_capacity(c.pairs as usize),
             pair_j: Vec::with_capacity(c.pairs as usize),
-            pair_hist: Vec::with_capacity(c.pairs as usize * stride),
+            pair_hist: Vec::with_capacity(if pair_history {
+                c.pairs as usize * stride
+            } else {
+                0
+            }),
             wall_start: Vec::with_capacity(n),
             wall_p: Vec::with_capacity(c.wall_contacts as usize),
             wall_w: Vec::with_capacity(c.wall_contacts as usize),
@@ -280,11 +321,28 @@ impl Lists {
 /// Buffers that hold no state between steps (rebuilt, never serialised).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scratch {
+    /// The list being built at a rebuild (its pair history stays empty: see `carry_src`).
     pub(crate) back: Lists,
-    pub(crate) pair_out: Vec<PairOut>,
+    /// At a rebuild, per new pair entry: where its history comes from in the old list
+    /// (`1 + old entry`, bit 31 set when the old entry had the other orientation; 0: none).
+    pub(crate) carry_src: Vec<u32>,
+    /// Two bits per list position for the in-place history permutation (referenced, filled).
+    pub(crate) carry_bits: Vec<u64>,
+    /// Spill slots of the pair pass: one per list pair whose partner is in another particle
+    /// block ([`par::PARTICLE_CHUNK`]), grouped by the owner's block, in pair order, and one
+    /// spare slot at the end of each block.
+    pub(crate) spill: Vec<Spill>,
+    /// First spill slot of each particle block (blocks + 1 entries).
+    pub(crate) spill_start: Vec<u32>,
     pub(crate) wall_out: Vec<WallOut>,
-    pub(crate) rev_start: Vec<u32>,
-    pub(crate) rev_k: Vec<u32>,
+    /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
+    /// `srev_slot`, in increasing slot order).
+    pub(crate) srev_start: Vec<u32>,
+    pub(crate) srev_slot: Vec<u32>,
+    /// Storage rank of each grid cell (by linear cell index): cells are stored in Morton
+    /// (Z-curve) order of their coordinates, so a particle block is a compact region.
+    pub(crate) cell_rank: Vec<u32>,
+    /// Start of each cell's particles, by cell rank (cells + 1 entries).
     pub(crate) cell_start: Vec<u32>,
     pub(crate) cell_of: Vec<u32>,
     pub(crate) perm: Vec<u32>,
@@ -412,6 +470,146 @@ fn p_split<'a>(
     )
 }
 
+/// What one block of the pair pass writes: particles from `p0` (forces, torques), their pair
+/// rows' history and their spill slots.
+struct PairPart<'a> {
+    p0: usize,
+    /// First spill slot (absolute).
+    s0: usize,
+    force: &'a mut [V3],
+    torque: &'a mut [V3],
+    hist: &'a mut [f64],
+    spill: &'a mut [Spill],
+}
+
+/// Cut a [`PairPart`] before particle `at_p` (absolute index), whose block's first spill slot
+/// is `at_slot` (absolute).
+fn pp_split<'a>(
+    p: PairPart<'a>,
+    at_p: usize,
+    pair_start: &[u32],
+    at_slot: usize,
+    stride: usize,
+) -> (PairPart<'a>, PairPart<'a>) {
+    let at = at_p - p.p0;
+    let k_at = (pair_start[at_p] - pair_start[p.p0]) as usize;
+    let s_at = at_slot - p.s0;
+    let (f0, f1) = p.force.split_at_mut(at);
+    let (t0, t1) = p.torque.split_at_mut(at);
+    let (h0, h1) = p.hist.split_at_mut(k_at * stride);
+    let (s0, s1) = p.spill.split_at_mut(s_at);
+    (
+        PairPart {
+            p0: p.p0,
+            s0: p.s0,
+            force: f0,
+            torque: t0,
+            hist: h0,
+            spill: s0,
+        },
+        PairPart {
+            p0: at_p,
+            s0: at_slot,
+            force: f1,
+            torque: t1,
+            hist: h1,
+            spill: s1,
+        },
+    )
+}
+
+/// Bit 31 of a [`Scratch::carry_src`] entry: the old entry had the other orientation (history
+/// negated).
+const CARRY_NEG: u32 = 1 << 31;
+
+/// The most history values a sphere contact keeps (tangential 3 + rolling 3).
+const MAX_STRIDE: usize = 6;
+
+/// Permute pair history in place: afterwards entry `k` (of `src.len()` entries, `stride` values
+/// each) holds the old entry `(src[k] & !CARRY_NEG) - 1` (negated with [`CARRY_NEG`]), or zeros
+/// where `src[k] == 0`. Every old entry is the source of at most one new entry (a pair of
+/// particles is listed once), so the moves form chains and cycles: the chains are started at
+/// positions whose old values nobody needs and followed back to their sources, then every
+/// cycle is turned with one entry held aside. `bits` (two per position: referenced, filled) is
+/// scratch within its reserved capacity.
+fn carry_in_place(hist: &mut Vec<f64>, src: &[u32], bits: &mut Vec<u64>, stride: usize) {
+    let old_len = hist.len() / stride;
+    let new_len = src.len();
+    let len = old_len.max(new_len);
+    hist.resize(len * stride, 0.0);
+    bits.clear();
+    bits.resize(len.div_ceil(32), 0);
+    let get = |b: &[u64], x: usize, f: usize| b[x / 32] >> ((x % 32) * 2 + f) & 1 == 1;
+    let set = |b: &mut [u64], x: usize, f: usize| b[x / 32] |= 1 << ((x % 32) * 2 + f);
+    const REF: usize = 0;
+    const DONE: usize = 1;
+    let from = |k: usize| -> Option<(usize, bool)> {
+        let v = src[k];
+        if v == 0 {
+            None
+        } else {
+            Some((((v & !CARRY_NEG) - 1) as usize, v & CARRY_NEG != 0))
+        }
+    };
+    for k in 0..new_len {
+        if let Some((o, _)) = from(k) {
+            set(bits, o, REF);
+        }
+    }
+    let mv = |hist: &mut [f64], to: usize, o: usize, neg: bool| {
+        for v in 0..stride {
+            let x = hist[o * stride + v];
+            hist[to * stride + v] = if neg { -x } else { x };
+        }
+    };
+    // Chains: start where the old value is not needed.
+    for x in 0..len {
+        if get(bits, x, REF) {
+            continue;
+        }
+        let mut cur = x;
+        while cur < new_len && !get(bits, cur, DONE) {
+            set(bits, cur, DONE);
+            match from(cur) {
+                None => {
+                    for v in &mut hist[cur * stride..(cur + 1) * stride] {
+                        *v = 0.0;
+                    }
+                    break;
+                }
+                Some((o, neg)) => {
+                    mv(hist, cur, o, neg);
+                    cur = o;
+                }
+            }
+        }
+    }
+    // Cycles: what is left has a source and is referenced.
+    let mut held = [0.0f64; MAX_STRIDE];
+    for x in 0..new_len {
+        if get(bits, x, DONE) {
+            continue;
+        }
+        held[..stride].copy_from_slice(&hist[x * stride..(x + 1) * stride]);
+        let mut cur = x;
+        loop {
+            set(bits, cur, DONE);
+            let Some((o, neg)) = from(cur) else {
+                break;
+            };
+            if o == x {
+                for v in 0..stride {
+                    hist[cur * stride + v] = if neg { -held[v] } else { held[v] };
+                }
+                break;
+            }
+            mv(hist, cur, o, neg);
+            cur = o;
+        }
+    }
+    hist.truncate(new_len * stride);
+}
+
 const FORWARD: [(i32, i32, i32); 13] = [
     (1, 0, 0),
     (-1, 1, 0),
@@ -476,6 +674,13 @@ impl World {
                 valid: "1 ..= 2^31 - 1",
             });
         }
+        if cfg.capacity.pairs > (1 << 31) - 2 {
+            return Err(Error::InvalidParameter {
+                what: "pair capacity",
+                value: cfg.capacity.pairs as f64,
+                valid: "0 ..= 2^31 - 2",
+            });
+        }
         let cell = 2.0 * cfg.max_radius + cfg.skin;
         let dims = |e: f64| -> f64 { math::max(1.0, math::ceil(e / cell)) };
         let (nx, ny, nz) = (dims(ext.x), dims(ext.y), dims(ext.z));
@@ -524,7 +729,7 @@ impl World {
             ext_torque: Vec::new(),
             pos0: Vec::with_capacity(n),
             wall_off0: Vec::with_capacity(cfg.capacity.walls as usize),
-            lists: Lists::with_capacity(&cfg.capacity, stride as usize),
+            lists: Lists::with_capacity(&cfg.capacity, stride as usize, true),
             meshes: Default::default(),
             clumps: Default::default(),
             sqs: Default::default(),
@@ -549,11 +754,15 @@ impl World {
         let n = c.particles as usize;
         let ncells = (self.grid.nx * self.grid.ny * self.grid.nz) as usize;
         let s = &mut self.scratch;
-        s.back = Lists::with_capacity(&c, self.stride as usize);
-        s.pair_out = Vec::with_capacity(c.pairs as usize);
+        s.back = Lists::with_capacity(&c, self.stride as usize, false);
+        s.carry_src = Vec::with_capacity(c.pairs as usize);
+        s.carry_bits = Vec::with_capacity((c.pairs as usize).div_ceil(32) + 1);
+        s.spill = Vec::with_capacity(c.pairs as usize + n.div_ceil(par::PARTICLE_CHUNK));
+        s.spill_start = Vec::with_capacity(n.div_ceil(par::PARTICLE_CHUNK) + 2);
         s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
-        s.rev_start = Vec::with_capacity(n + 1);
-        s.rev_k = Vec::with_capacity(c.pairs as usize);
+        s.srev_start = Vec::with_capacity(n + 1);
+        s.srev_slot = Vec::with_capacity(c.pairs as usize);
+        s.cell_rank = self.grid.morton_ranks();
         s.cell_start = Vec::with_capacity(ncells + 1);
         s.cell_of = Vec::with_capacity(n);
         s.perm = Vec::with_capacity(n);
@@ -1294,7 +1503,8 @@ impl World {
         // Cell of each particle; removed ones get u32::MAX.
         s.cell_of.clear();
         for i in 0..n {
-            s.cell_of.push(grid.index(grid.coords(self.pos[i])));
+            s.cell_of
+                .push(s.cell_rank[grid.index(grid.coords(self.pos[i])) as usize]);
         }
         for &i in &s.pending_removal {
             s.cell_of[i as usize] = u32::MAX;
@@ -1326,6 +1536,8 @@ impl World {
         let old = &self.lists;
         let back = &mut s.back;
         back.clear();
+        let carry = &mut s.carry_src;
+        carry.clear();
         let cap_pairs = self.cfg.capacity.pairs as usize;
         let cap_walls = self.cfg.capacity.wall_contacts as usize;
         let mut needed_pairs = 0usize;
@@ -1349,7 +1561,7 @@ impl World {
             // Superquadric pairs and walls go into their own list (core/src/world_sq.rs).
             let sq_on = !shape.is_empty();
             let sq_i = sq_on && shape[io] != crate::world_sq::NO_SHAPE;
-            let mut visit = |q0: usize, q1: usize, back: &mut Lists| {
+            let mut visit = |q0: usize, q1: usize, back: &mut Lists, carry: &mut Vec<u32>| {
                 for q in q0..q1 {
                     let jo = s.perm[q] as usize;
                     if bi != crate::world_clump::NO_BODY && body[jo] == bi {
@@ -1368,39 +1580,32 @@ impl World {
                         }
                         back.pair_i.push(p as u32);
                         back.pair_j.push(q as u32);
-                        // Carry history: same orientation in io's old row, or reversed in jo's.
-                        let mut found = false;
+                        // Where the history comes from: the same orientation in io's old row,
+                        // or reversed in jo's (copied in place after the build succeeds).
+                        let mut src = 0u32;
                         let (a, b) = (old.pair_start[io] as usize, old.pair_start[io + 1] as usize);
                         for k in a..b {
                             if old.pair_j[k] as usize == jo {
-                                back.pair_hist.extend_from_slice(
-                                    &old.pair_hist[k * stride..(k + 1) * stride],
-                                );
-                                found = true;
+                                src = k as u32 + 1;
                                 break;
                             }
                         }
-                        if !found {
+                        if src == 0 {
                             let (a, b) =
                                 (old.pair_start[jo] as usize, old.pair_start[jo + 1] as usize);
                             for k in a..b {
                                 if old.pair_j[k] as usize == io {
-                                    for h in &old.pair_hist[k * stride..(k + 1) * stride] {
-                                        back.pair_hist.push(-*h);
-                                    }
-                                    found = true;
+                                    src = (k as u32 + 1) | CARRY_NEG;
                                     break;
                                 }
                             }
                         }
-                        if !found {
-                            back.pair_hist.extend(core::iter::repeat_n(0.0, stride));
-                        }
+                        carry.push(src);
                     }
                 }
             };
             let cend = s.cell_start[c as usize + 1] as usize;
-            visit(p + 1, cend, back);
+            visit(p + 1, cend, back, carry);
             for &(dx, dy, dz) in FORWARD.iter() {
                 let x = cc.0 as i32 + dx;
                 let y = cc.1 as i32 + dy;
@@ -1414,11 +1619,12 @@ impl World {
                 {
                     continue;
                 }
-                let cn = grid.index((x as u32, y as u32, z as u32)) as usize;
+                let cn = s.cell_rank[grid.index((x as u32, y as u32, z as u32)) as usize] as usize;
                 visit(
                     s.cell_start[cn] as usize,
                     s.cell_start[cn + 1] as usize,
                     back,
+                    carry,
                 );
             }
             // Walls.
@@ -1458,7 +1664,9 @@ impl World {
             let perm = core::mem::take(&mut s.perm);
             let cs = core::mem::take(&mut s.cell_start);
             let wo = core::mem::take(&mut s.wall_offset);
-            let r = self.sq_rebuild(&perm, &cs, &wo);
+            let rank = core::mem::take(&mut s.cell_rank);
+            let r = self.sq_rebuild(&perm, &cs, &rank, &wo);
+            self.scratch.cell_rank = rank;
             let s = &mut self.scratch;
             s.perm = perm;
             s.cell_start = cs;
@@ -1524,38 +1732,84 @@ impl World {
         self.pos0.extend_from_slice(&self.pos);
         self.wall_off0.clear();
         self.wall_off0.extend_from_slice(&s.wall_offset);
-        core::mem::swap(&mut self.lists, &mut s.back);
+        // Pair history: permuted in place from the old entries to the new ones.
+        carry_in_place(
+            &mut self.lists.pair_hist,
+            &s.carry_src,
+            &mut s.carry_bits,
+            stride,
+        );
+        core::mem::swap(&mut self.lists.pair_start, &mut s.back.pair_start);
+        core::mem::swap(&mut self.lists.pair_i, &mut s.back.pair_i);
+        core::mem::swap(&mut self.lists.pair_j, &mut s.back.pair_j);
+        core::mem::swap(&mut self.lists.wall_start, &mut s.back.wall_start);
+        core::mem::swap(&mut self.lists.wall_p, &mut s.back.wall_p);
+        core::mem::swap(&mut self.lists.wall_w, &mut s.back.wall_w);
+        core::mem::swap(&mut self.lists.wall_hist, &mut s.back.wall_hist);
+        s.back.clear();
         self.build_reverse();
         self.lists_valid = true;
         self.stats.list_builds += 1;
         Ok(())
     }
 
-    /// The transpose of the pair list: for each particle, the pairs where it is the partner,
-    /// in increasing pair order.
+    /// The spill index of the pair list (see [`Scratch::spill`]): the slots of each particle
+    /// block, and for each particle the slots where it is the partner, in slot order.
     pub(crate) fn build_reverse(&mut self) {
         let n = self.len();
+        let pc = par::PARTICLE_CHUNK;
+        let nblocks = n.div_ceil(pc);
+        let l = &self.lists;
         let s = &mut self.scratch;
-        s.rev_start.clear();
-        s.rev_start.resize(n + 1, 0);
-        for &j in &self.lists.pair_j {
-            s.rev_start[j as usize + 1] += 1;
+        s.spill_start.clear();
+        s.srev_start.clear();
+        s.srev_start.resize(n + 1, 0);
+        let mut slots = 0u32;
+        for blk in 0..nblocks {
+            s.spill_start.push(slots);
+            let (a, b) = (
+                l.pair_start[blk * pc] as usize,
+                l.pair_start[((blk + 1) * pc).min(n)] as usize,
+            );
+            let (lo, hi) = (blk * pc, (blk + 1) * pc);
+            for k in a..b {
+                let j = l.pair_j[k] as usize;
+                if j < lo || j >= hi {
+                    slots += 1;
+                    s.srev_start[j + 1] += 1;
+                }
+            }
+            // The block's spare last slot: the sink of the pair pass's branch-free screen.
+            slots += 1;
         }
+        s.spill_start.push(slots);
         for i in 0..n {
-            s.rev_start[i + 1] += s.rev_start[i];
+            s.srev_start[i + 1] += s.srev_start[i];
         }
-        s.rev_k.clear();
-        s.rev_k.resize(self.lists.pair_j.len(), 0);
+        s.srev_slot.clear();
+        s.srev_slot.resize(slots as usize - nblocks, 0);
         s.tmp_u32.clear();
-        s.tmp_u32.extend_from_slice(&s.rev_start[..n]);
-        for (k, &j) in self.lists.pair_j.iter().enumerate() {
-            let slot = &mut s.tmp_u32[j as usize];
-            s.rev_k[*slot as usize] = k as u32;
-            *slot += 1;
+        s.tmp_u32.extend_from_slice(&s.srev_start[..n]);
+        let mut slot = 0u32;
+        for blk in 0..nblocks {
+            let (a, b) = (
+                l.pair_start[blk * pc] as usize,
+                l.pair_start[((blk + 1) * pc).min(n)] as usize,
+            );
+            let (lo, hi) = (blk * pc, (blk + 1) * pc);
+            for k in a..b {
+                let j = l.pair_j[k] as usize;
+                if j < lo || j >= hi {
+                    let at = &mut s.tmp_u32[j];
+                    s.srev_slot[*at as usize] = slot;
+                    *at += 1;
+                    slot += 1;
+                }
+            }
+            slot += 1;
         }
-        s.pair_out.clear();
-        s.pair_out
-            .resize(self.lists.pair_i.len(), PairOut::default());
+        s.spill.clear();
+        s.spill.resize(slots as usize, Spill::default());
         s.wall_out.clear();
         s.wall_out
             .resize(self.lists.wall_p.len(), WallOut::default());
@@ -1650,66 +1904,97 @@ impl World {
         let hl = self.cfg.contact.history_len();
         let model = self.cfg.contact;
         let lim = self.cfg.timestep.max_overlap_fraction;
-        // Pair kernel (in SIMD batches).
+        let n = self.len();
+        let pc = par::PARTICLE_CHUNK;
+        let g = self.cfg.gravity;
+        let ext = self.ext_on();
+        // Pair pass, over particle blocks: each block sets its particles' base loads, then
+        // evaluates its rows (in SIMD batches) and adds every contact to the block's particles
+        // in pair order, or to the pair's spill slot where the partner is in another block.
+        let mut force = core::mem::take(&mut self.force);
+        let mut torque = core::mem::take(&mut self.torque);
+        let mut hist = core::mem::take(&mut self.lists.pair_hist);
+        let mut spill = core::mem::take(&mut self.scratch.spill);
         let bad_pair = {
-            let mut pair_out = core::mem::take(&mut self.scratch.pair_out);
-            let mut hist = core::mem::take(&mut self.lists.pair_hist);
-            let bad_pair = {
-                let inp = PairInputs {
-                    pair_i: &self.lists.pair_i,
-                    pair_j: &self.lists.pair_j,
-                    pos: &self.pos,
-                    vel: &self.vel,
-                    omega: &self.omega,
-                    radius: &self.radius,
-                    mass: &self.mass,
-                    material: &self.material,
-                    materials: &self.materials,
-                };
-                let inp = &inp;
-                let model = &model;
-                par::chunks2_reduce(
-                    &mut pair_out,
-                    par::CONTACT_CHUNK,
-                    &mut hist,
-                    par::CONTACT_CHUNK * stride,
-                    u32::MAX,
-                    |ci, out, hist| {
-                        lanes::pair_chunk(
-                            model,
-                            inp,
-                            ci * par::CONTACT_CHUNK,
-                            out,
-                            hist,
-                            stride,
-                            dt_hist,
-                            lim,
-                        )
-                    },
-                    u32::min,
+            let this = &*self;
+            let lists = &this.lists;
+            let spill_start = &this.scratch.spill_start;
+            let inp = PairInputs {
+                pair_i: &lists.pair_i,
+                pair_j: &lists.pair_j,
+                pos: &this.pos,
+                vel: &this.vel,
+                omega: &this.omega,
+                radius: &this.radius,
+                mass: &this.mass,
+                material: &this.material,
+                materials: &this.materials,
+            };
+            let inp = &inp;
+            let model = &model;
+            let part = PairPart {
+                p0: 0,
+                s0: 0,
+                force: &mut force,
+                torque: &mut torque,
+                hist: &mut hist,
+                spill: &mut spill,
+            };
+            let split = |p, mid: usize| {
+                pp_split(
+                    p,
+                    mid * pc,
+                    &lists.pair_start,
+                    spill_start[mid] as usize,
+                    stride,
                 )
             };
-            self.scratch.pair_out = pair_out;
-            self.lists.pair_hist = hist;
-            bad_pair
+            let body = |_c: usize, p: PairPart| -> u32 {
+                let p0 = p.p0;
+                let nb = p.force.len();
+                for l in 0..nb {
+                    let i = p0 + l;
+                    // Without external loads: `+ 0`, the same bits as adding a stored zero.
+                    let (f, t) = if ext {
+                        (g * this.mass[i] + this.ext_force[i], this.ext_torque[i])
+                    } else {
+                        (g * this.mass[i] + V3::ZERO, V3::ZERO)
+                    };
+                    p.force[l] = f;
+                    p.torque[l] = t;
+                }
+                lanes::pair_block(
+                    model,
+                    inp,
+                    lists.pair_start[p0] as usize,
+                    lists.pair_start[p0 + nb] as usize,
+                    lanes::BlockOut {
+                        p0,
+                        force: p.force,
+                        torque: p.torque,
+                        spill: p.spill,
+                    },
+                    p.hist,
+                    stride,
+                    dt_hist,
+                    lim,
+                )
+            };
+            par::split_reduce(n.div_ceil(pc), part, u32::MAX, &split, &body, &u32::min)
         };
+        self.lists.pair_hist = hist;
+        self.scratch.spill = spill;
         let t0 = self.toc(t0, 2);
         // Walls, gather and (optionally) the second half kick, one pass over particle chunks
         // (each chunk owns the wall rows of its particles).
         let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
         let mut whist = core::mem::take(&mut self.lists.wall_hist);
-        let mut force = core::mem::take(&mut self.force);
-        let mut torque = core::mem::take(&mut self.torque);
         let mut vel = core::mem::take(&mut self.vel);
         let mut omega = core::mem::take(&mut self.omega);
         let bad_wall = {
-            let n = self.len();
-            let pc = par::PARTICLE_CHUNK;
             let this = &*self;
             let lists = &this.lists;
             let s = &this.scratch;
-            let g = this.cfg.gravity;
-            let ext = this.ext_on();
             let part = Part {
                 p0: 0,
                 w0: 0,
@@ -1761,22 +2046,13 @@ impl World {
                             }
                         };
                     }
-                    // Gather.
-                    // Without external loads: `+ 0`, the same bits as adding a stored zero.
-                    let (mut f, mut t) = if ext {
-                        (g * this.mass[i] + this.ext_force[i], this.ext_torque[i])
-                    } else {
-                        (g * this.mass[i] + V3::ZERO, V3::ZERO)
-                    };
-                    for k in lists.pair_start[i]..lists.pair_start[i + 1] {
-                        let o = &s.pair_out[k as usize];
-                        f += o.f;
-                        t += o.ti;
-                    }
-                    for r in s.rev_start[i]..s.rev_start[i + 1] {
-                        let o = &s.pair_out[s.rev_k[r as usize] as usize];
+                    // Gather: base loads and the block's own pairs (from the pair pass), then
+                    // the pairs from other blocks in slot order, then the walls.
+                    let (mut f, mut t) = (p.force[l], p.torque[l]);
+                    for r in s.srev_start[i]..s.srev_start[i + 1] {
+                        let o = &s.spill[s.srev_slot[r as usize] as usize];
                         f -= o.f;
-                        t += o.tj;
+                        t += o.t;
                     }
                     for k in wa..wb {
                         let o = &p.wout[k - p.w0];

@@ -600,13 +600,15 @@ impl World {
     }
 
     /// Build the superquadric list into the back buffer (called by the rebuild after the sphere
-    /// list; `perm` new → old index, `cell_of`/`cell_start` the new grid). No state changes;
+    /// list; `perm` new → old index, `cell_start` the new grid by cell rank, `cell_rank`
+    /// the rank of each cell). No state changes;
     /// a capacity error leaves everything as it was.
     #[allow(clippy::needless_range_loop)]
     pub(crate) fn sq_rebuild(
         &mut self,
         perm: &[u32],
         cell_start: &[u32],
+        cell_rank: &[u32],
         wall_offset: &[V3],
     ) -> Result<()> {
         let stride = self.stride as usize;
@@ -647,7 +649,8 @@ impl World {
                         {
                             continue;
                         }
-                        let cn = grid.index((x as u32, y as u32, z as u32)) as usize;
+                        let cn =
+                            cell_rank[grid.index((x as u32, y as u32, z as u32)) as usize] as usize;
                         for q in cell_start[cn] as usize..cell_start[cn + 1] as usize {
                             if q == p {
                                 continue;

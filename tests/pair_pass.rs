@@ -1,0 +1,125 @@
+//! The pair pass over particle blocks (core/src/world.rs `compute_forces`, core/src/contact.rs
+//! `lanes::pair_block`): each block adds its contacts to its own particles directly and to
+//! particles of other blocks through spill slots. Nothing may be lost or counted twice: in a
+//! dense cloud spread over many blocks, without gravity or walls, the contact forces sum to zero
+//! and the contact torques balance the moments of the forces, at every step. The cloud's state
+//! hash is also a golden (a dense scene: the summation order of every force shows in it) and
+//! the same for 1, 2 and 4 threads.
+use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
+use tsubu_core::*;
+
+fn cloud(n: u32) -> World {
+    let half = 0.016;
+    let mut cfg = WorldConfig::new(
+        5e-6,
+        V3::new(-2.0 * half, -2.0 * half, -2.0 * half),
+        V3::new(2.0 * half, 2.0 * half, 2.0 * half),
+        1.0e-3,
+        n,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.skin = 0.3e-3;
+    cfg.contact = ContactModel {
+        rolling: Rolling::ElasticPlastic,
+        ..ContactModel::default()
+    };
+    cfg.default_pair = PairProps {
+        restitution: 0.6,
+        friction: 0.5,
+        rolling_friction: 0.1,
+        rolling_damping: 0.3,
+        cohesion: 0.0,
+    };
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.0e-3, 0.5), (0.7e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, half),
+        },
+        n,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::ZERO,
+            jitter: V3::new(0.3, 0.3, 0.3),
+        },
+        7,
+        1000,
+    )
+    .unwrap();
+    w
+}
+
+/// A converging cloud: every particle moves towards the centre, so contacts form everywhere.
+fn converging(n: u32) -> World {
+    let mut w = cloud(n);
+    for i in 0..w.len() {
+        let x = w.positions()[i];
+        let v = w.velocities()[i];
+        w.set_velocity(i, v - x * 100.0, V3::ZERO).unwrap();
+    }
+    assert_eq!(w.len(), n as usize);
+    w
+}
+
+/// Re-mint only with a commit that changes the arithmetic on purpose (see tests/determinism.rs).
+const GOLDEN_CLOUD: u64 = 0x219a87d0c374af1a;
+
+#[test]
+fn dense_cloud_golden_for_1_2_4_threads() {
+    let run = || {
+        let mut w = converging(3000);
+        w.run(300).unwrap();
+        w.state_hash()
+    };
+    let one = run();
+    assert_eq!(one, GOLDEN_CLOUD, "golden moved: got {one:#018x}");
+    #[cfg(feature = "rayon")]
+    for t in [2, 4] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(run), one, "{t} threads");
+    }
+}
+
+#[test]
+fn block_split_loses_no_contact_force_or_torque() {
+    let n = 3000;
+    let mut w = converging(n);
+    let mut max_contacts = 0.0f64;
+    for step in 0..600 {
+        w.step().unwrap();
+        let (mut f, mut scale, mut l, mut lscale) = (V3::ZERO, 0.0, V3::ZERO, 0.0);
+        for i in 0..w.len() {
+            let (x, fi, ti) = (w.positions()[i], w.forces()[i], w.torques()[i]);
+            f += fi;
+            scale += fi.norm();
+            l += x.cross(fi) + ti;
+            lscale += x.norm() * fi.norm() + ti.norm();
+        }
+        assert!(
+            f.norm() <= 1e-12 * scale.max(1e-30),
+            "step {step}: forces sum to {f:?} (sum of magnitudes {scale:e})"
+        );
+        assert!(
+            l.norm() <= 1e-10 * lscale.max(1e-30),
+            "step {step}: moments sum to {l:?} (sum of magnitudes {lscale:e})"
+        );
+        max_contacts = max_contacts.max(w.contact_count() as f64 / w.len() as f64);
+    }
+    println!("pair contacts per particle: at most {max_contacts:.2}");
+    // The cloud was dense enough that most particles touched several others (many pairs with
+    // partners in other blocks of 512 particles).
+    assert!(
+        max_contacts > 1.5,
+        "pair contacts per particle at most {max_contacts}"
+    );
+}
