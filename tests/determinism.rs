@@ -121,6 +121,22 @@ fn state_hash_changes_with_the_state() {
     assert_ne!(h0, w.state_hash());
 }
 
+/// `World::run` fuses each step's last pass with the next step's first (for spheres and walls):
+/// the same bits as single steps, through list rebuilds, wall contacts and a moving wall.
+#[test]
+fn run_gives_the_bits_of_single_steps() {
+    let mut a = scene(Rolling::ElasticPlastic, 3000);
+    let mut b = a.clone();
+    a.run(400).unwrap();
+    for _ in 0..400 {
+        b.step().unwrap();
+    }
+    assert!(a.stats().list_builds > 1, "no rebuild inside the run");
+    assert!(a.wall_contact_count() > 0, "no wall contact");
+    assert_eq!(a.state_hash(), b.state_hash());
+    assert_eq!(a.positions(), b.positions());
+}
+
 #[cfg(feature = "rayon")]
 #[test]
 fn same_bits_for_1_2_4_threads() {

@@ -528,8 +528,7 @@ pub(crate) mod lanes {
 
     /// What one particle block of the pair pass writes: the forces and torques of its
     /// particles `p0..p0 + force.len()` (already holding their base loads), and the block's
-    /// spill slots (one per list pair whose partner lies outside the block, in pair order, then
-    /// one spare slot).
+    /// spill slots (one per list pair whose partner lies outside the block, in pair order).
     pub(crate) struct BlockOut<'a> {
         pub(crate) p0: usize,
         pub(crate) force: &'a mut [V3],
@@ -594,23 +593,21 @@ pub(crate) mod lanes {
         let mut idx = [0u32; CONTACT_CHUNK + 1];
         let mut slot = [NO_SLOT; CONTACT_CHUNK + 1];
         let mut next_slot = 0usize;
-        let Some(dummy) = spill.len().checked_sub(1) else {
-            return bad;
-        };
+        // Slots of pairs not in contact must read as zero in the gather pass.
+        spill.fill(Spill::default());
         let mut s0 = k0;
         while s0 < k1 {
             let s1 = k1.min(s0 + CONTACT_CHUNK);
             // Screen (branch-free: contact or not is a coin toss in a dense bed): pairs not in
-            // contact get zero history and a zero spill slot; every pair is written to the queue
-            // and only pairs in contact advance it. Pairs inside the block use the spare last
-            // slot (`dummy`) as a sink, which the gather never reads.
+            // contact get zero history (their spill slots were zeroed with the block's); every
+            // pair is written to the queue and only pairs in contact advance it.
             let mut m = 0usize;
             for k in s0..s1 {
                 let l = k - k0;
                 let i = (p.pair_i[k] as usize).min(last);
                 let j = (p.pair_j[k] as usize).min(last);
                 let ext = j.wrapping_sub(p0) >= nb;
-                let sl = if ext { next_slot.min(dummy) } else { dummy };
+                let sl = next_slot;
                 next_slot += ext as usize;
                 let d = pos[j] - pos[i];
                 let sum = radius[i] + radius[j];
@@ -618,7 +615,6 @@ pub(crate) mod lanes {
                 for x in hist[l * stride..l * stride + hl].iter_mut() {
                     *x = sel(touch, *x, 0.0);
                 }
-                spill[sl] = Spill::default();
                 idx[m] = l as u32;
                 slot[m] = if ext { sl as u32 } else { NO_SLOT };
                 m += touch as usize;
@@ -713,8 +709,8 @@ pub(crate) mod lanes {
                         let lj = (p.pair_j[k] as usize).wrapping_sub(p0).min(nb - 1);
                         force[lj] -= f;
                         torque[lj] += tj;
-                    } else {
-                        spill[(sl as usize).min(dummy)] = Spill { f, t: tj };
+                    } else if let Some(s) = spill.get_mut(sl as usize) {
+                        *s = Spill { f, t: tj };
                     }
                     let h = &mut hist[l * stride..l * stride + hl];
                     if tang {

@@ -329,8 +329,7 @@ pub(crate) struct Scratch {
     /// Two bits per list position for the in-place history permutation (referenced, filled).
     pub(crate) carry_bits: Vec<u64>,
     /// Spill slots of the pair pass: one per list pair whose partner is in another particle
-    /// block ([`par::PARTICLE_CHUNK`]), grouped by the owner's block, in pair order, and one
-    /// spare slot at the end of each block.
+    /// block ([`par::PARTICLE_CHUNK`]), grouped by the owner's block, in pair order.
     pub(crate) spill: Vec<Spill>,
     /// First spill slot of each particle block (blocks + 1 entries).
     pub(crate) spill_start: Vec<u32>,
@@ -357,10 +356,15 @@ pub(crate) struct Scratch {
     pub(crate) timing: bool,
     /// Accumulated seconds per stage (see [`STAGES`]).
     pub(crate) stage_s: [f64; 4],
+    /// Stage 1 of the next step, done by a fused gather pass inside [`World::run`] (taken by
+    /// that next step; never set between calls).
+    pub(crate) stage1: Option<Stage1>,
 }
 
 /// Names of the stages timed by [`World::stage_times`], in order.
-pub(crate) const STAGES: [&str; 4] = ["integrate", "neighbour", "pairs", "walls+gather+kick"];
+/// Inside [`World::run`] the first stage of every step but the first is part of the last stage
+/// of the step before (fused), so "integrate" then counts the first step only.
+pub(crate) const STAGES: [&str; 4] = ["integrate", "neighbour", "pairs+walls", "gather+kick"];
 
 /// A point in time for stage timing (`std` only; without `std` timing records nothing).
 #[derive(Clone, Copy)]
@@ -418,56 +422,72 @@ pub struct World {
     pub(crate) scratch: Scratch,
 }
 
-/// The per-particle state one chunk of the wall/gather/kick pass writes: particles from `p0`,
-/// their wall rows from entry `w0`.
+/// The per-particle state one chunk of the gather/kick pass writes: particles from `p0`.
 struct Part<'a> {
     p0: usize,
-    w0: usize,
     force: &'a mut [V3],
     torque: &'a mut [V3],
     vel: &'a mut [V3],
     omega: &'a mut [V3],
-    whist: &'a mut [f64],
-    wout: &'a mut [WallOut],
+    pos: &'a mut [V3],
 }
 
-/// Cut a [`Part`] before particle `at_p` (absolute index).
-fn p_split<'a>(
-    p: Part<'a>,
-    at_p: usize,
-    wall_start: &[u32],
-    stride: usize,
-) -> (Part<'a>, Part<'a>) {
+/// Cut a [`Part`] before particle `at_p` (absolute index). `pos` is written only when the pass
+/// is fused with the next step's stage 1.
+fn part_split<'a>(p: Part<'a>, at_p: usize) -> (Part<'a>, Part<'a>) {
     let at = at_p - p.p0;
-    let wat = wall_start[at_p] as usize - p.w0;
     let (f0, f1) = p.force.split_at_mut(at);
     let (t0, t1) = p.torque.split_at_mut(at);
     let (v0, v1) = p.vel.split_at_mut(at);
     let (o0, o1) = p.omega.split_at_mut(at);
-    let (h0, h1) = p.whist.split_at_mut(wat * stride);
-    let (w0, w1) = p.wout.split_at_mut(wat);
+    let (x0, x1) = p.pos.split_at_mut(at.min(p.pos.len()));
     (
         Part {
             p0: p.p0,
-            w0: p.w0,
             force: f0,
             torque: t0,
             vel: v0,
             omega: o0,
-            whist: h0,
-            wout: w0,
+            pos: x0,
         },
         Part {
             p0: at_p,
-            w0: p.w0 + wat,
             force: f1,
             torque: t1,
             vel: v1,
             omega: o1,
-            whist: h1,
-            wout: w1,
+            pos: x1,
         },
     )
+}
+
+/// The reduction of stage 1 (half kick + drift): the largest squared displacement since the
+/// last build, the first non-finite particle (`u32::MAX`: none), how many are outside the
+/// domain.
+pub(crate) type Stage1 = (f64, u32, u32);
+const STAGE1_NONE: Stage1 = (0.0, u32::MAX, 0);
+
+/// Stage 1's checks of particle `i` after its drift (shared by stage 1 and the fused gather).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn stage1_check(r: Stage1, i: usize, xi: V3, vi: V3, wi: V3, x0: V3, lo: V3, hi: V3) -> Stage1 {
+    let (mut md, mut bad, mut out) = r;
+    if !(xi.is_finite() && vi.is_finite() && wi.is_finite()) {
+        if bad == u32::MAX {
+            bad = i as u32;
+        }
+        return (md, bad, out);
+    }
+    if xi.x < lo.x || xi.x > hi.x || xi.y < lo.y || xi.y > hi.y || xi.z < lo.z || xi.z > hi.z {
+        out += 1;
+    }
+    md = math::max(md, (xi - x0).norm2());
+    (md, bad, out)
+}
+
+/// Join two stage-1 reductions (exact: max, min, integer sum).
+fn stage1_join(a: Stage1, b: Stage1) -> Stage1 {
+    (math::max(a.0, b.0), a.1.min(b.1), a.2 + b.2)
 }
 
 /// What one block of the pair pass writes: particles from `p0` (forces, torques), their pair
@@ -476,10 +496,14 @@ struct PairPart<'a> {
     p0: usize,
     /// First spill slot (absolute).
     s0: usize,
+    /// First wall entry (absolute).
+    w0: usize,
     force: &'a mut [V3],
     torque: &'a mut [V3],
     hist: &'a mut [f64],
     spill: &'a mut [Spill],
+    whist: &'a mut [f64],
+    wout: &'a mut [WallOut],
 }
 
 /// Cut a [`PairPart`] before particle `at_p` (absolute index), whose block's first spill slot
@@ -487,33 +511,42 @@ struct PairPart<'a> {
 fn pp_split<'a>(
     p: PairPart<'a>,
     at_p: usize,
-    pair_start: &[u32],
+    lists: &Lists,
     at_slot: usize,
     stride: usize,
 ) -> (PairPart<'a>, PairPart<'a>) {
     let at = at_p - p.p0;
-    let k_at = (pair_start[at_p] - pair_start[p.p0]) as usize;
+    let k_at = (lists.pair_start[at_p] - lists.pair_start[p.p0]) as usize;
     let s_at = at_slot - p.s0;
+    let w_at = lists.wall_start[at_p] as usize - p.w0;
     let (f0, f1) = p.force.split_at_mut(at);
     let (t0, t1) = p.torque.split_at_mut(at);
     let (h0, h1) = p.hist.split_at_mut(k_at * stride);
     let (s0, s1) = p.spill.split_at_mut(s_at);
+    let (wh0, wh1) = p.whist.split_at_mut(w_at * stride);
+    let (wo0, wo1) = p.wout.split_at_mut(w_at);
     (
         PairPart {
             p0: p.p0,
             s0: p.s0,
+            w0: p.w0,
             force: f0,
             torque: t0,
             hist: h0,
             spill: s0,
+            whist: wh0,
+            wout: wo0,
         },
         PairPart {
             p0: at_p,
             s0: at_slot,
+            w0: p.w0 + w_at,
             force: f1,
             torque: t1,
             hist: h1,
             spill: s1,
+            whist: wh1,
+            wout: wo1,
         },
     )
 }
@@ -757,7 +790,7 @@ impl World {
         s.back = Lists::with_capacity(&c, self.stride as usize, false);
         s.carry_src = Vec::with_capacity(c.pairs as usize);
         s.carry_bits = Vec::with_capacity((c.pairs as usize).div_ceil(32) + 1);
-        s.spill = Vec::with_capacity(c.pairs as usize + n.div_ceil(par::PARTICLE_CHUNK));
+        s.spill = Vec::with_capacity(c.pairs as usize);
         s.spill_start = Vec::with_capacity(n.div_ceil(par::PARTICLE_CHUNK) + 2);
         s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
         s.srev_start = Vec::with_capacity(n + 1);
@@ -1261,9 +1294,14 @@ impl World {
     // ----------------------------------------------------------------------------------------
 
     /// Advance `n` steps.
+    ///
+    /// Within the run, the last pass of each step but the last also performs the first stage
+    /// of the next step (half kick, drift, checks) for scenes of spheres and walls: one pass over
+    /// the particles and one parallel region fewer per step, with the arithmetic — and the bits —
+    /// of separate steps.
     pub fn run(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step()?;
+        for k in 0..n {
+            self.step_fused(k + 1 < n)?;
         }
         Ok(())
     }
@@ -1272,13 +1310,20 @@ impl World {
     /// failure and refuses further steps ([`Error::Poisoned`]); the time-step check is the
     /// exception: it fails before anything moved and leaves the world usable.
     pub fn step(&mut self) -> Result<()> {
+        self.step_fused(false)
+    }
+
+    /// [`World::step`]; with `fuse`, the step's gather pass may also run the next step's
+    /// stage 1 ([`World::run`]), whose result the next step then takes instead of its own pass.
+    fn step_fused(&mut self, fuse: bool) -> Result<()> {
         if self.poisoned {
             return Err(Error::Poisoned);
         }
         self.check_dt()?;
-        let r = self.step_inner();
+        let r = self.step_inner(fuse);
         if r.is_err() {
             self.poisoned = true;
+            self.scratch.stage1 = None;
         }
         r
     }
@@ -1316,13 +1361,13 @@ impl World {
         }
     }
 
-    fn step_inner(&mut self) -> Result<()> {
+    fn step_inner(&mut self, fuse: bool) -> Result<()> {
         if !self.lists_valid || !self.forces_valid {
             self.update_wall_kinematics(self.time());
             if !self.lists_valid {
                 self.rebuild()?;
             }
-            let bad = self.compute_forces(0.0, None);
+            let (bad, _) = self.compute_forces(0.0, None, false);
             self.check_overlap(bad)?;
             self.add_mesh_forces(0.0)?;
             if self.sqs.on() {
@@ -1336,68 +1381,56 @@ impl World {
         let dt = self.cfg.dt;
         let h = 0.5 * dt;
         let t0 = self.tic();
+        // Stage 1 already done by the last step's fused gather pass (`World::run`)?
+        let fused = self.scratch.stage1.take();
         // Stage 1 of the clumps first (core/src/world_clump.rs): the bodies move and set their
         // members, which the particle pass below then only checks.
-        if self.clumps.on() {
+        if self.clumps.on() && fused.is_none() {
             self.clump_drift(h, dt);
         }
         // Stage 1: half kick + drift (+ largest displacement since the last build, checks).
-        let (max_d2, first_bad, n_out) = {
-            let member = &self.clumps.body;
-            let force = &self.force;
-            let torque = &self.torque;
-            let inv_mass = &self.inv_mass;
-            let inv_inertia = &self.inv_inertia;
-            let pos0 = &self.pos0;
-            let lo = self.cfg.domain_lo;
-            let hi = self.cfg.domain_hi;
-            par::chunks3_reduce(
-                &mut self.pos,
-                &mut self.vel,
-                &mut self.omega,
-                par::PARTICLE_CHUNK,
-                (0.0f64, u32::MAX, 0u32),
-                |ci, x, v, w| {
-                    let base = ci * par::PARTICLE_CHUNK;
-                    let mut md = 0.0f64;
-                    let mut bad = u32::MAX;
-                    let mut out = 0u32;
-                    for l in 0..x.len() {
-                        let i = base + l;
-                        let (xi, vi, wi) =
-                            if !member.is_empty() && member[i] != crate::world_clump::NO_BODY {
-                                // A clump member: already moved with its body.
-                                (x[l], v[l], w[l])
-                            } else {
-                                let vi = v[l] + force[i] * (h * inv_mass[i]);
-                                let wi = w[l] + torque[i] * (h * inv_inertia[i]);
-                                let xi = x[l] + vi * dt;
-                                v[l] = vi;
-                                w[l] = wi;
-                                x[l] = xi;
-                                (xi, vi, wi)
-                            };
-                        if !(xi.is_finite() && vi.is_finite() && wi.is_finite()) {
-                            if bad == u32::MAX {
-                                bad = i as u32;
-                            }
-                            continue;
+        let (max_d2, first_bad, n_out) = match fused {
+            Some(r) => r,
+            None => {
+                let member = &self.clumps.body;
+                let force = &self.force;
+                let torque = &self.torque;
+                let inv_mass = &self.inv_mass;
+                let inv_inertia = &self.inv_inertia;
+                let pos0 = &self.pos0;
+                let lo = self.cfg.domain_lo;
+                let hi = self.cfg.domain_hi;
+                par::chunks3_reduce(
+                    &mut self.pos,
+                    &mut self.vel,
+                    &mut self.omega,
+                    par::PARTICLE_CHUNK,
+                    STAGE1_NONE,
+                    |ci, x, v, w| {
+                        let base = ci * par::PARTICLE_CHUNK;
+                        let mut r = STAGE1_NONE;
+                        for l in 0..x.len() {
+                            let i = base + l;
+                            let (xi, vi, wi) =
+                                if !member.is_empty() && member[i] != crate::world_clump::NO_BODY {
+                                    // A clump member: already moved with its body.
+                                    (x[l], v[l], w[l])
+                                } else {
+                                    let vi = v[l] + force[i] * (h * inv_mass[i]);
+                                    let wi = w[l] + torque[i] * (h * inv_inertia[i]);
+                                    let xi = x[l] + vi * dt;
+                                    v[l] = vi;
+                                    w[l] = wi;
+                                    x[l] = xi;
+                                    (xi, vi, wi)
+                                };
+                            r = stage1_check(r, i, xi, vi, wi, pos0[i], lo, hi);
                         }
-                        if xi.x < lo.x
-                            || xi.x > hi.x
-                            || xi.y < lo.y
-                            || xi.y > hi.y
-                            || xi.z < lo.z
-                            || xi.z > hi.z
-                        {
-                            out += 1;
-                        }
-                        md = math::max(md, (xi - pos0[i]).norm2());
-                    }
-                    (md, bad, out)
-                },
-                |a, b| (math::max(a.0, b.0), a.1.min(b.1), a.2 + b.2),
-            )
+                        r
+                    },
+                    stage1_join,
+                )
+            }
         };
         if first_bad != u32::MAX {
             let i = first_bad as usize;
@@ -1450,8 +1483,12 @@ impl World {
         let has_meshes = !self.meshes.walls.is_empty();
         let sq_on = self.sqs.on();
         let sep_kick = has_meshes || sq_on;
-        let bad = self.compute_forces(dt, if sep_kick { None } else { Some(h) });
+        // Fused with the next step's stage 1 (see `World::run`) only where nothing follows the
+        // gather pass: no mesh walls, superquadrics or clumps.
+        let fuse = fuse && !sep_kick && !self.clumps.on();
+        let (bad, next) = self.compute_forces(dt, if sep_kick { None } else { Some(h) }, fuse);
         self.check_overlap(bad)?;
+        self.scratch.stage1 = next;
         if has_meshes {
             self.add_mesh_forces(dt)?;
         }
@@ -1779,15 +1816,13 @@ impl World {
                     s.srev_start[j + 1] += 1;
                 }
             }
-            // The block's spare last slot: the sink of the pair pass's branch-free screen.
-            slots += 1;
         }
         s.spill_start.push(slots);
         for i in 0..n {
             s.srev_start[i + 1] += s.srev_start[i];
         }
         s.srev_slot.clear();
-        s.srev_slot.resize(slots as usize - nblocks, 0);
+        s.srev_slot.resize(slots as usize, 0);
         s.tmp_u32.clear();
         s.tmp_u32.extend_from_slice(&s.srev_start[..n]);
         let mut slot = 0u32;
@@ -1806,7 +1841,6 @@ impl World {
                     slot += 1;
                 }
             }
-            slot += 1;
         }
         s.spill.clear();
         s.spill.resize(slots as usize, Spill::default());
@@ -1891,13 +1925,24 @@ impl World {
         ))
     }
 
-    /// Evaluate all contact forces and gather them per particle (fixed order: own pairs in list
-    /// order, then pairs as partner in pair order, then walls in list order).
+    /// Evaluate all contact forces and sum them per particle in a fixed order: base loads
+    /// (gravity·m + external), the particle block's pairs in pair order, the particle's walls in
+    /// list order (these three in the pair pass), then the spill slots of pairs owned by other
+    /// blocks in slot order (in the gather pass).
     /// With `kick = Some(h)` the second half kick `v += F h/m`, `ω += T h/I` of each particle
-    /// follows its gather in the same pass (the arithmetic of a separate pass, one pass fewer).
+    /// follows its gather in the same pass (the arithmetic of a separate pass, one pass fewer);
+    /// with `fuse` as well (only without clumps, superquadrics and mesh walls, whose forces and
+    /// kicks come later), the gather pass goes on with stage 1 of the next step for the particle
+    /// (first half kick, drift, checks) and returns its reduction — unless an overlap was
+    /// excessive (then nothing is fused, so a failing step leaves the state it documents).
     /// Returns the first pair entry and the first wall entry (lowest index, `u32::MAX` for
     /// none) whose overlap exceeds `max_overlap_fraction` of the smaller radius.
-    fn compute_forces(&mut self, dt_hist: f64, kick: Option<f64>) -> (u32, u32) {
+    fn compute_forces(
+        &mut self,
+        dt_hist: f64,
+        kick: Option<f64>,
+        fuse: bool,
+    ) -> ((u32, u32), Option<Stage1>) {
         use crate::contact::lanes::{self, PairInputs};
         let t0 = self.tic();
         let stride = self.stride as usize;
@@ -1910,15 +1955,18 @@ impl World {
         let ext = self.ext_on();
         // Pair pass, over particle blocks: each block sets its particles' base loads, then
         // evaluates its rows (in SIMD batches) and adds every contact to the block's particles
-        // in pair order, or to the pair's spill slot where the partner is in another block.
+        // in pair order, or to the pair's spill slot where the partner is in another block;
+        // then its particles' wall contacts, in list order.
         let mut force = core::mem::take(&mut self.force);
         let mut torque = core::mem::take(&mut self.torque);
         let mut hist = core::mem::take(&mut self.lists.pair_hist);
         let mut spill = core::mem::take(&mut self.scratch.spill);
-        let bad_pair = {
+        let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
+        let mut whist = core::mem::take(&mut self.lists.wall_hist);
+        let bad = {
             let this = &*self;
             let lists = &this.lists;
-            let spill_start = &this.scratch.spill_start;
+            let s = &this.scratch;
             let inp = PairInputs {
                 pair_i: &lists.pair_i,
                 pair_j: &lists.pair_j,
@@ -1935,21 +1983,17 @@ impl World {
             let part = PairPart {
                 p0: 0,
                 s0: 0,
+                w0: 0,
                 force: &mut force,
                 torque: &mut torque,
                 hist: &mut hist,
                 spill: &mut spill,
+                whist: &mut whist,
+                wout: &mut wall_out,
             };
-            let split = |p, mid: usize| {
-                pp_split(
-                    p,
-                    mid * pc,
-                    &lists.pair_start,
-                    spill_start[mid] as usize,
-                    stride,
-                )
-            };
-            let body = |_c: usize, p: PairPart| -> u32 {
+            let split =
+                |p, mid: usize| pp_split(p, mid * pc, lists, s.spill_start[mid] as usize, stride);
+            let body = |_c: usize, p: PairPart| -> (u32, u32) {
                 let p0 = p.p0;
                 let nb = p.force.len();
                 for l in 0..nb {
@@ -1963,7 +2007,7 @@ impl World {
                     p.force[l] = f;
                     p.torque[l] = t;
                 }
-                lanes::pair_block(
+                let bad_pair = lanes::pair_block(
                     model,
                     inp,
                     lists.pair_start[p0] as usize,
@@ -1978,39 +2022,11 @@ impl World {
                     stride,
                     dt_hist,
                     lim,
-                )
-            };
-            par::split_reduce(n.div_ceil(pc), part, u32::MAX, &split, &body, &u32::min)
-        };
-        self.lists.pair_hist = hist;
-        self.scratch.spill = spill;
-        let t0 = self.toc(t0, 2);
-        // Walls, gather and (optionally) the second half kick, one pass over particle chunks
-        // (each chunk owns the wall rows of its particles).
-        let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
-        let mut whist = core::mem::take(&mut self.lists.wall_hist);
-        let mut vel = core::mem::take(&mut self.vel);
-        let mut omega = core::mem::take(&mut self.omega);
-        let bad_wall = {
-            let this = &*self;
-            let lists = &this.lists;
-            let s = &this.scratch;
-            let part = Part {
-                p0: 0,
-                w0: 0,
-                force: &mut force,
-                torque: &mut torque,
-                vel: &mut vel,
-                omega: &mut omega,
-                whist: &mut whist,
-                wout: &mut wall_out,
-            };
-            let split = |p, mid: usize| p_split(p, mid * pc, &lists.wall_start, stride);
-            let body = |_c: usize, p: Part| -> u32 {
-                let mut bad = u32::MAX;
-                for l in 0..p.force.len() {
-                    let i = p.p0 + l;
-                    // Walls of particle i.
+                );
+                // Walls of the block's particles.
+                let mut bad_wall = u32::MAX;
+                for l in 0..nb {
+                    let i = p0 + l;
                     let (wa, wb) = (
                         lists.wall_start[i] as usize,
                         lists.wall_start[i + 1] as usize,
@@ -2020,7 +2036,7 @@ impl World {
                         let w = lists.wall_w[k] as usize;
                         let h = &mut p.whist[lk * stride..lk * stride + hl];
                         let off = s.wall_offset[w];
-                        p.wout[lk] = match this.wall_geom(i, w, off) {
+                        let o = match this.wall_geom(i, w, off) {
                             None => {
                                 for x in h.iter_mut() {
                                     *x = 0.0;
@@ -2028,35 +2044,71 @@ impl World {
                                 WallOut::default()
                             }
                             Some((gm, a)) => {
-                                if gm.delta > lim * this.radius[i] && bad == u32::MAX {
-                                    bad = k as u32;
+                                if gm.delta > lim * this.radius[i] && bad_wall == u32::MAX {
+                                    bad_wall = k as u32;
                                 }
                                 let nn = gm.n;
-                                let vp = p.vel[l] + p.omega[l].cross(nn * a);
+                                let (vi, wi) = (this.vel[i], this.omega[i]);
+                                let vp = vi + wi.cross(nn * a);
                                 let vw = s.wall_velocity[w];
                                 let c = this
                                     .materials
                                     .coeffs(this.material[i], this.walls[w].material);
-                                let o =
-                                    contact_force(&model, c, &gm, vw - vp, p.omega[l], h, dt_hist);
+                                let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
                                 WallOut {
                                     f: o.force,
                                     t: nn.cross(o.force) * a + o.roll,
                                 }
                             }
                         };
+                        p.force[l] += o.f;
+                        p.torque[l] += o.t;
+                        p.wout[lk] = o;
                     }
-                    // Gather: base loads and the block's own pairs (from the pair pass), then
-                    // the pairs from other blocks in slot order, then the walls.
+                }
+                (bad_pair, bad_wall)
+            };
+            let min2 = |a: (u32, u32), b: (u32, u32)| (a.0.min(b.0), a.1.min(b.1));
+            par::split_reduce(
+                n.div_ceil(pc),
+                part,
+                (u32::MAX, u32::MAX),
+                &split,
+                &body,
+                &min2,
+            )
+        };
+        self.lists.pair_hist = hist;
+        self.scratch.spill = spill;
+        self.lists.wall_hist = whist;
+        self.scratch.wall_out = wall_out;
+        let t0 = self.toc(t0, 2);
+        // Gather: the spill slots of other blocks, then the second half kick and, fused, the
+        // next step's stage 1 — one pass over the same particle blocks.
+        let fuse = fuse && kick.is_some() && bad == (u32::MAX, u32::MAX);
+        let mut vel = core::mem::take(&mut self.vel);
+        let mut omega = core::mem::take(&mut self.omega);
+        let mut pos = core::mem::take(&mut self.pos);
+        let stage1 = {
+            let this = &*self;
+            let s = &this.scratch;
+            let (dt, lo, hi) = (this.cfg.dt, this.cfg.domain_lo, this.cfg.domain_hi);
+            let part = Part {
+                p0: 0,
+                force: &mut force,
+                torque: &mut torque,
+                vel: &mut vel,
+                omega: &mut omega,
+                pos: &mut pos,
+            };
+            let body = |_c: usize, p: Part| -> Stage1 {
+                let mut r = STAGE1_NONE;
+                for l in 0..p.force.len() {
+                    let i = p.p0 + l;
                     let (mut f, mut t) = (p.force[l], p.torque[l]);
-                    for r in s.srev_start[i]..s.srev_start[i + 1] {
-                        let o = &s.spill[s.srev_slot[r as usize] as usize];
+                    for q in s.srev_start[i]..s.srev_start[i + 1] {
+                        let o = &s.spill[s.srev_slot[q as usize] as usize];
                         f -= o.f;
-                        t += o.t;
-                    }
-                    for k in wa..wb {
-                        let o = &p.wout[k - p.w0];
-                        f += o.f;
                         t += o.t;
                     }
                     p.force[l] = f;
@@ -2064,18 +2116,34 @@ impl World {
                     if let Some(h) = kick {
                         p.vel[l] += f * (h * this.inv_mass[i]);
                         p.omega[l] += t * (h * this.inv_inertia[i]);
+                        if fuse {
+                            // Stage 1 of the next step (the arithmetic of its own pass).
+                            let vi = p.vel[l] + f * (h * this.inv_mass[i]);
+                            let wi = p.omega[l] + t * (h * this.inv_inertia[i]);
+                            let xi = p.pos[l] + vi * dt;
+                            p.vel[l] = vi;
+                            p.omega[l] = wi;
+                            p.pos[l] = xi;
+                            r = stage1_check(r, i, xi, vi, wi, this.pos0[i], lo, hi);
+                        }
                     }
                 }
-                bad
+                r
             };
-            par::split_reduce(n.div_ceil(pc), part, u32::MAX, &split, &body, &u32::min)
+            par::split_reduce(
+                n.div_ceil(pc),
+                part,
+                STAGE1_NONE,
+                &|p, mid: usize| part_split(p, mid * pc),
+                &body,
+                &stage1_join,
+            )
         };
         self.force = force;
         self.torque = torque;
         self.vel = vel;
         self.omega = omega;
-        self.lists.wall_hist = whist;
-        self.scratch.wall_out = wall_out;
+        self.pos = pos;
         // Wall reactions (sequential, list order).
         let s = &mut self.scratch;
         for f in s.wall_force.iter_mut() {
@@ -2086,7 +2154,7 @@ impl World {
             s.wall_force[w] -= o.f;
         }
         self.toc(t0, 3);
-        (bad_pair, bad_wall)
+        (bad, if fuse { Some(stage1) } else { None })
     }
 
     /// Turn the first excessive overlap found by [`World::compute_forces`] into an error naming
