@@ -325,7 +325,8 @@ typedef struct tsubu_vec3 {
 typedef struct tsubu_capacity {
     // Particles held at once (1 ..= 2^31 - 1).
     uint32_t particles;
-    // Particle-particle entries of the Verlet list (pairs within r_i + r_j + skin).
+    // Particle-particle entries of the Verlet list (pairs within r_i + r_j + skin; at most
+    // 2^31 - 2).
     uint32_t pairs;
     // Particle-wall entries of the Verlet list.
     uint32_t wall_contacts;

@@ -137,6 +137,79 @@ fn run_gives_the_bits_of_single_steps() {
     assert_eq!(a.positions(), b.positions());
 }
 
+/// A burst: a ball of spheres flying apart, out of a small open domain (no walls).
+fn burst(on_exit: ExitPolicy) -> World {
+    let half = 0.01;
+    let mut cfg = WorldConfig::new(
+        5e-6,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, half),
+        1.0e-3,
+        1500,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.on_exit = on_exit;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.0e-3, 0.5), (0.7e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-0.8 * half, -0.8 * half, -0.8 * half),
+            hi: V3::new(0.8 * half, 0.8 * half, 0.8 * half),
+        },
+        300,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::ZERO,
+            jitter: V3::new(0.5, 0.5, 0.5),
+        },
+        3,
+        1000,
+    )
+    .unwrap();
+    for i in 0..w.len() {
+        let x = w.positions()[i];
+        w.set_velocity(i, w.velocities()[i] + x * 150.0, V3::ZERO)
+            .unwrap();
+    }
+    w
+}
+
+/// The fused `run` removes at outlets exactly as single steps do, and fails on a particle
+/// leaving the domain at the same step, with the same error and the same state.
+#[test]
+fn run_gives_the_removals_and_errors_of_single_steps() {
+    let mut a = burst(ExitPolicy::Remove);
+    let mut b = a.clone();
+    a.run(600).unwrap();
+    for _ in 0..600 {
+        b.step().unwrap();
+    }
+    assert!(a.removed_total() > 30, "removed {}", a.removed_total());
+    assert_eq!(a.removed_total(), b.removed_total());
+    assert_eq!(a.removed_log(), b.removed_log());
+    assert_eq!(a.state_hash(), b.state_hash());
+
+    let mut a = burst(ExitPolicy::Error);
+    let mut b = a.clone();
+    let ea = a.run(600).unwrap_err();
+    let eb = loop {
+        if let Err(e) = b.step() {
+            break e;
+        }
+    };
+    assert!(matches!(ea, Error::OutOfDomain { .. }), "{ea:?}");
+    assert_eq!(ea, eb);
+    assert_eq!(a.step_count(), b.step_count());
+    assert!(a.step_count() > 10 && a.step_count() < 600);
+    assert_eq!(a.state_hash(), b.state_hash());
+}
+
 #[cfg(feature = "rayon")]
 #[test]
 fn same_bits_for_1_2_4_threads() {

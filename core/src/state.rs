@@ -152,10 +152,10 @@ impl World {
 
     /// Heap memory of the world in bytes: `(reserved, in_use)`. `reserved` counts the capacity
     /// of every buffer (fixed at creation; pages never written are not resident), `in_use` the
-    /// part holding data now (particles, both Verlet-list buffers with their history, the
-    /// per-contact outputs, the transpose of the pair list, the cell grid and the other
-    /// scratch). Peak resident memory of a stepping world is close to `in_use` plus whatever
-    /// capacity a rebuild has touched before.
+    /// part holding data now (particles, the Verlet lists with their history, the index
+    /// buffer of the next rebuild, the spill slots of the pair pass and their index, the history
+    /// carry of the last rebuild, the cell grid and the other scratch). Peak resident memory of a
+    /// stepping world is close to `in_use` plus whatever capacity a rebuild has touched before.
     pub fn memory_bytes(&self) -> (u64, u64) {
         struct Acc(u64, u64);
         impl Acc {
@@ -197,6 +197,8 @@ impl World {
         a.lists(&self.lists);
         let s = &self.scratch;
         a.lists(&s.back);
+        a.v(&s.carry_src);
+        a.v(&s.carry_bits);
         a.v(&s.spill);
         a.v(&s.spill_start);
         a.v(&s.wall_out);

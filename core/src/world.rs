@@ -16,7 +16,8 @@ use alloc::vec::Vec;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Capacity {
     pub particles: u32,
-    /// Particle-particle entries of the Verlet list (pairs within cutoff + skin).
+    /// Particle-particle entries of the Verlet list (pairs within cutoff + skin), at most
+    /// 2^31 − 2.
     pub pairs: u32,
     /// Particle-wall entries of the Verlet list.
     pub wall_contacts: u32,
@@ -29,11 +30,12 @@ pub struct Capacity {
 }
 
 impl Capacity {
-    /// Capacities sized from a particle count: 8 pairs and 2 wall contacts per particle.
+    /// Capacities sized from a particle count: 8 pairs (at most 2^31 − 2) and 2 wall contacts
+    /// per particle.
     pub fn for_particles(n: u32) -> Capacity {
         Capacity {
             particles: n,
-            pairs: n.saturating_mul(8).max(64),
+            pairs: n.saturating_mul(8).clamp(64, (1 << 31) - 2),
             wall_contacts: n.saturating_mul(2).max(64),
             walls: 32,
             materials: 8,
@@ -237,40 +239,48 @@ impl Grid {
 
     /// The rank of every cell (by [`Grid::index`]) in the Morton order of its coordinates (bits
     /// of x, y, z interleaved, x lowest): neighbouring cells get nearby ranks, and a run of
-    /// consecutive ranks covers a compact region. Computed at creation (it allocates).
+    /// consecutive ranks covers a compact region. A depth-first walk of the octree over the
+    /// grid, children in Morton order, skipping boxes outside the grid: O(cells), no sort, no
+    /// memory beside the result. Computed at creation (it allocates).
     pub(crate) fn morton_ranks(&self) -> Vec<u32> {
-        fn spread(v: u32) -> u64 {
-            // Bits of v at every third position (21 bits suffice for any grid that fits u32).
-            let mut x = u64::from(v) & 0x1f_ffff;
-            x = (x | (x << 32)) & 0x1f00000000ffff;
-            x = (x | (x << 16)) & 0x1f0000ff0000ff;
-            x = (x | (x << 8)) & 0x100f00f00f00f00f;
-            x = (x | (x << 4)) & 0x10c30c30c30c30c3;
-            x = (x | (x << 2)) & 0x1249249249249249;
-            x
-        }
-        let n = (self.nx * self.ny * self.nz) as usize;
-        let mut code: Vec<(u64, u32)> = Vec::with_capacity(n);
-        for z in 0..self.nz {
-            for y in 0..self.ny {
-                for x in 0..self.nx {
-                    let m = spread(x) | (spread(y) << 1) | (spread(z) << 2);
-                    code.push((m, self.index((x, y, z))));
+        fn walk(g: &Grid, o: (u32, u32, u32), size: u64, rank: &mut [u32], next: &mut u32) {
+            if u64::from(o.0) >= u64::from(g.nx)
+                || u64::from(o.1) >= u64::from(g.ny)
+                || u64::from(o.2) >= u64::from(g.nz)
+            {
+                return;
+            }
+            if size == 1 {
+                rank[g.index(o) as usize] = *next;
+                *next += 1;
+                return;
+            }
+            let h = size / 2;
+            for c in 0..8u64 {
+                let at = |bit: u64, v: u32| (u64::from(v) + ((c >> bit) & 1) * h) as u32;
+                let child = (at(0, o.0), at(1, o.1), at(2, o.2));
+                // A child past u32 range lies outside the grid anyway.
+                if (c & 1) * h + u64::from(o.0) > u64::from(u32::MAX)
+                    || ((c >> 1) & 1) * h + u64::from(o.1) > u64::from(u32::MAX)
+                    || ((c >> 2) & 1) * h + u64::from(o.2) > u64::from(u32::MAX)
+                {
+                    continue;
                 }
+                walk(g, child, h, rank, next);
             }
         }
-        // Codes are distinct, so the order is unique.
-        code.sort_unstable();
+        let n = (self.nx * self.ny * self.nz) as usize;
         let mut rank = alloc::vec![0u32; n];
-        for (r, &(_, c)) in code.iter().enumerate() {
-            rank[c as usize] = r as u32;
-        }
+        let size = u64::from(self.nx.max(self.ny).max(self.nz)).next_power_of_two();
+        let mut next = 0u32;
+        walk(self, (0, 0, 0), size, &mut rank, &mut next);
         rank
     }
 }
 
-/// Verlet-list storage (compressed rows by owner particle). Two of these are kept and swapped at
-/// each rebuild so that history can be carried from the old list to the new one.
+/// Verlet-list storage (compressed rows by owner particle). A rebuild builds the new indices in
+/// a second one (which holds no pair history) while reading the old, then carries the pair
+/// history in place ([`carry_in_place`]) and swaps the indices.
 #[derive(Clone, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct Lists {
@@ -287,8 +297,8 @@ pub(crate) struct Lists {
 }
 
 impl Lists {
-    /// Lists reserved to capacity; `pair_hist` only with `pair_history` (the back buffer
-    /// carries pair history in place, see [`World::rebuild`]).
+    /// Lists reserved to capacity; `pair_hist` only with `pair_history` (the back buffer holds
+    /// no pair history: the main list's is permuted in place at a rebuild).
     fn with_capacity(c: &Capacity, stride: usize, pair_history: bool) -> Lists {
         let n = c.particles as usize + 1;
         Lists {
@@ -362,8 +372,9 @@ pub(crate) struct Scratch {
 }
 
 /// Names of the stages timed by [`World::stage_times`], in order.
-/// Inside [`World::run`] the first stage of every step but the first is part of the last stage
-/// of the step before (fused), so "integrate" then counts the first step only.
+/// Inside [`World::run`] on a scene of spheres and walls, the first stage of every step but the
+/// first is part of the last stage of the step before (fused), so "integrate" then counts the
+/// first step only.
 pub(crate) const STAGES: [&str; 4] = ["integrate", "neighbour", "pairs+walls", "gather+kick"];
 
 /// A point in time for stage timing (`std` only; without `std` timing records nothing).
@@ -630,6 +641,11 @@ fn carry_in_place(hist: &mut Vec<f64>, src: &[u32], bits: &mut Vec<u64>, stride:
             let Some((o, neg)) = from(cur) else {
                 break;
             };
+            if o != x && (o >= new_len || get(bits, o, DONE)) {
+                // Not a cycle (cannot happen: every old entry has at most one new one).
+                mv(hist, cur, o, neg);
+                break;
+            }
             if o == x {
                 for v in 0..stride {
                     hist[cur * stride + v] = if neg { -held[v] } else { held[v] };
@@ -801,7 +817,8 @@ impl World {
         s.perm = Vec::with_capacity(n);
         s.tmp_v3 = Vec::with_capacity(n);
         s.tmp_f64 = Vec::with_capacity(n);
-        s.tmp_u32 = Vec::with_capacity(n);
+        // Also the cell counters of the rebuild's counting sort.
+        s.tmp_u32 = Vec::with_capacity(n.max(ncells + 1));
         s.pending_removal = Vec::with_capacity(n);
         s.wall_force = Vec::with_capacity(c.walls as usize);
         s.wall_offset = Vec::with_capacity(c.walls as usize);
@@ -1241,9 +1258,10 @@ impl World {
     }
 
     /// Seconds spent per stage since timing was switched on: stage 1 (half kick, drift and
-    /// checks), neighbour-list rebuilds, the pair kernel, and the pass that evaluates the walls,
-    /// gathers the forces and applies the second half kick (plus the wall reactions); each entry
-    /// carries its name (`integrate`, `neighbour`, `pairs`, `walls+gather+kick`).
+    /// checks), neighbour-list rebuilds, the pair pass (pairs and walls), and the gather pass
+    /// that adds the spill slots and applies the second half kick (plus the wall reactions, and
+    /// inside [`World::run`] the next step's fused stage 1); each entry carries its name
+    /// (`integrate`, `neighbour`, `pairs+walls`, `gather+kick`).
     pub fn stage_times(&self) -> [(&'static str, f64); 4] {
         let t = self.scratch.stage_s;
         [
@@ -1319,7 +1337,11 @@ impl World {
         if self.poisoned {
             return Err(Error::Poisoned);
         }
-        self.check_dt()?;
+        // With a fused stage 1 pending (inside `run`) the check passed in the step before and
+        // nothing changed since.
+        if self.scratch.stage1.is_none() {
+            self.check_dt()?;
+        }
         let r = self.step_inner(fuse);
         if r.is_err() {
             self.poisoned = true;
@@ -1801,22 +1823,28 @@ impl World {
         s.spill_start.clear();
         s.srev_start.clear();
         s.srev_start.resize(n + 1, 0);
-        let mut slots = 0u32;
-        for blk in 0..nblocks {
-            s.spill_start.push(slots);
-            let (a, b) = (
-                l.pair_start[blk * pc] as usize,
-                l.pair_start[((blk + 1) * pc).min(n)] as usize,
-            );
-            let (lo, hi) = (blk * pc, (blk + 1) * pc);
-            for k in a..b {
-                let j = l.pair_j[k] as usize;
-                if j < lo || j >= hi {
-                    slots += 1;
-                    s.srev_start[j + 1] += 1;
+        // The partners outside their owner's block, in pair order, block by block.
+        let each_spilled = |f: &mut dyn FnMut(Option<usize>)| {
+            for blk in 0..nblocks {
+                f(None);
+                let (lo, hi) = (blk * pc, (blk + 1) * pc);
+                let (a, b) = (l.pair_start[lo] as usize, l.pair_start[hi.min(n)] as usize);
+                for &j in &l.pair_j[a..b] {
+                    let j = j as usize;
+                    if j < lo || j >= hi {
+                        f(Some(j));
+                    }
                 }
             }
-        }
+        };
+        let mut slots = 0u32;
+        each_spilled(&mut |j| match j {
+            None => s.spill_start.push(slots),
+            Some(j) => {
+                slots += 1;
+                s.srev_start[j + 1] += 1;
+            }
+        });
         s.spill_start.push(slots);
         for i in 0..n {
             s.srev_start[i + 1] += s.srev_start[i];
@@ -1826,22 +1854,14 @@ impl World {
         s.tmp_u32.clear();
         s.tmp_u32.extend_from_slice(&s.srev_start[..n]);
         let mut slot = 0u32;
-        for blk in 0..nblocks {
-            let (a, b) = (
-                l.pair_start[blk * pc] as usize,
-                l.pair_start[((blk + 1) * pc).min(n)] as usize,
-            );
-            let (lo, hi) = (blk * pc, (blk + 1) * pc);
-            for k in a..b {
-                let j = l.pair_j[k] as usize;
-                if j < lo || j >= hi {
-                    let at = &mut s.tmp_u32[j];
-                    s.srev_slot[*at as usize] = slot;
-                    *at += 1;
-                    slot += 1;
-                }
+        each_spilled(&mut |j| {
+            if let Some(j) = j {
+                let at = &mut s.tmp_u32[j];
+                s.srev_slot[*at as usize] = slot;
+                *at += 1;
+                slot += 1;
             }
-        }
+        });
         s.spill.clear();
         s.spill.resize(slots as usize, Spill::default());
         s.wall_out.clear();
@@ -2232,4 +2252,53 @@ pub(crate) fn list_walls_of(
         }
     }
     needed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The octree walk gives the order of sorting by interleaved bits (x lowest), for cubes and
+    /// for grids that are not powers of two or are long in one direction.
+    #[test]
+    fn morton_ranks_are_the_sorted_interleaved_codes() {
+        fn code(x: u32, y: u32, z: u32) -> u64 {
+            let mut m = 0u64;
+            for b in 0..21 {
+                m |= u64::from((x >> b) & 1) << (3 * b);
+                m |= u64::from((y >> b) & 1) << (3 * b + 1);
+                m |= u64::from((z >> b) & 1) << (3 * b + 2);
+            }
+            m
+        }
+        for (nx, ny, nz) in [
+            (1, 1, 1),
+            (5, 3, 2),
+            (7, 1, 9),
+            (16, 16, 16),
+            (33, 2, 5),
+            (1000, 1, 1),
+        ] {
+            let g = Grid {
+                lo: V3::ZERO,
+                inv_cell: 1.0,
+                nx,
+                ny,
+                nz,
+            };
+            let rank = g.morton_ranks();
+            let mut cells: Vec<(u64, u32)> = Vec::new();
+            for z in 0..nz {
+                for y in 0..ny {
+                    for x in 0..nx {
+                        cells.push((code(x, y, z), g.index((x, y, z))));
+                    }
+                }
+            }
+            cells.sort_unstable();
+            for (r, &(_, c)) in cells.iter().enumerate() {
+                assert_eq!(rank[c as usize], r as u32, "grid {nx}x{ny}x{nz}, cell {c}");
+            }
+        }
+    }
 }

@@ -138,7 +138,8 @@ pub enum tsubu_wall_shape {
 pub struct tsubu_capacity {
     /// Particles held at once (1 ..= 2^31 - 1).
     pub particles: u32,
-    /// Particle-particle entries of the Verlet list (pairs within r_i + r_j + skin).
+    /// Particle-particle entries of the Verlet list (pairs within r_i + r_j + skin; at most
+    /// 2^31 - 2).
     pub pairs: u32,
     /// Particle-wall entries of the Verlet list.
     pub wall_contacts: u32,
