@@ -23,10 +23,16 @@ fn case(shape: Shape) -> Outcome {
 }
 
 fn case_n(shape: Shape, n: u32) -> Outcome {
-    let o = run(&Params::reduced(shape, n)).unwrap();
+    case_params(&Params::reduced(shape, n))
+}
+
+/// Run one case and print its outcome.
+fn case_params(p: &Params) -> Outcome {
+    let o = run(p).unwrap();
     println!(
-        "{}: on disk {}, heap height {:.2} D, angle {:.1} deg ({} points, rms {:.2} D), {} steps, {:.1} s",
+        "{} seed {}: on disk {}, heap height {:.2} D, angle {:.1} deg ({} points, rms {:.2} D), {} steps, {:.1} s",
         o.label,
+        p.seed,
         o.on_disk,
         o.heap_height / 0.01,
         o.angle_deg,
@@ -58,17 +64,9 @@ fn ensemble(shape: Shape, seeds: &[u64]) -> Vec<Outcome> {
             .num_threads(1)
             .build()
             .unwrap()
-            .install(|| run(&p))
-            .unwrap();
+            .install(|| case_params(&p));
         #[cfg(not(feature = "rayon"))]
-        let o = run(&p).unwrap();
-        println!(
-            "{} seed {seed}: on disk {}, heap height {:.2} D, angle {:.1} deg",
-            o.label,
-            o.on_disk,
-            o.heap_height / 0.01,
-            o.angle_deg
-        );
+        let o = case_params(&p);
         o
     };
     let mut out = Vec::new();
