@@ -1,5 +1,5 @@
 //! The pair pass over particle blocks (core/src/world.rs `compute_forces`, core/src/contact.rs
-//! `lanes::pair_block`): each block adds its contacts to its own particles directly and to
+//! `pairs::pair_block`): each block adds its contacts to its own particles directly and to
 //! particles of other blocks through spill slots. Nothing may be lost or counted twice: in a
 //! dense cloud spread over many blocks, without gravity or walls, the contact forces sum to zero
 //! and the contact torques balance the moments of the forces, at every step. The cloud's state
@@ -9,9 +9,32 @@ use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, Si
 use tsubu_core::*;
 
 fn cloud(n: u32) -> World {
+    let props = PairProps {
+        restitution: 0.6,
+        friction: 0.5,
+        rolling_friction: 0.1,
+        rolling_damping: 0.3,
+        cohesion: 0.0,
+    };
+    let model = ContactModel {
+        rolling: Rolling::ElasticPlastic,
+        ..ContactModel::default()
+    };
+    cloud_with(n, 5e-6, model, props, false)
+}
+
+/// A cloud of two sizes with the given contact model; with `two_materials`, every other
+/// particle is of a second, stiffer and lighter material (pair coefficients per material pair).
+fn cloud_with(
+    n: u32,
+    dt: f64,
+    model: ContactModel,
+    props: PairProps,
+    two_materials: bool,
+) -> World {
     let half = 0.016;
     let mut cfg = WorldConfig::new(
-        5e-6,
+        dt,
         V3::new(-2.0 * half, -2.0 * half, -2.0 * half),
         V3::new(2.0 * half, 2.0 * half, 2.0 * half),
         1.0e-3,
@@ -19,17 +42,8 @@ fn cloud(n: u32) -> World {
     );
     cfg.gravity = V3::ZERO;
     cfg.skin = 0.3e-3;
-    cfg.contact = ContactModel {
-        rolling: Rolling::ElasticPlastic,
-        ..ContactModel::default()
-    };
-    cfg.default_pair = PairProps {
-        restitution: 0.6,
-        friction: 0.5,
-        rolling_friction: 0.1,
-        rolling_damping: 0.3,
-        cohesion: 0.0,
-    };
+    cfg.contact = model;
+    cfg.default_pair = props;
     let mut w = World::new(cfg).unwrap();
     let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
     let dist = SizeDistribution {
@@ -53,6 +67,25 @@ fn cloud(n: u32) -> World {
         1000,
     )
     .unwrap();
+    if two_materials {
+        // The same particles, every other one of a second, stiffer and lighter material.
+        let mut w2 = World::new(*w.config()).unwrap();
+        let m1 = w2.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+        let m2 = w2.add_material(Material::new(2e7, 0.25, 1500.0)).unwrap();
+        let stiff = PairProps {
+            restitution: 0.4,
+            friction: 0.3,
+            ..props
+        };
+        w2.set_pair(m1, m2, stiff).unwrap();
+        w2.set_pair(m2, m2, stiff).unwrap();
+        for i in 0..w.len() {
+            let mut sp = ParticleSpec::at(w.positions()[i], w.radii()[i], [m1, m2][i % 2]);
+            sp.velocity = w.velocities()[i];
+            w2.add_particle(sp).unwrap();
+        }
+        return w2;
+    }
     w
 }
 
@@ -87,6 +120,109 @@ fn dense_cloud_golden_for_1_2_4_threads() {
             .build()
             .unwrap();
         assert_eq!(pool.install(run), one, "{t} threads");
+    }
+}
+
+/// Every branch of the pair kernel, each in a converging cloud (two materials where marked):
+/// the goldens were minted with the batch kernel this one replaced (commit `d97620e`), so they
+/// hold the bits of every contact model across that change.
+#[test]
+fn every_contact_model_keeps_its_golden() {
+    let props = PairProps {
+        restitution: 0.6,
+        friction: 0.5,
+        rolling_friction: 0.1,
+        rolling_damping: 0.3,
+        cohesion: 0.0,
+    };
+    let hooke = |s| NormalModel::Hooke { stiffness: s };
+    let d = ContactModel::default();
+    let cases: [(&str, ContactModel, PairProps, bool, u64); 7] = [
+        ("hertz", d, props, false, 0xc5e7c1bf6f4d1726),
+        (
+            "hertz, two materials, constant-torque rolling",
+            ContactModel {
+                rolling: Rolling::ConstantTorque,
+                ..d
+            },
+            props,
+            true,
+            0xc621c0210cc574ba,
+        ),
+        (
+            "hertz, clipped damping, elastic-plastic rolling, two materials",
+            ContactModel {
+                damping: Damping::Clipped,
+                rolling: Rolling::ElasticPlastic,
+                ..d
+            },
+            props,
+            true,
+            0x83812a1ec6711199,
+        ),
+        (
+            "hertz, SJKR cohesion",
+            ContactModel {
+                cohesion: Cohesion::Sjkr,
+                ..d
+            },
+            PairProps {
+                cohesion: 3e4,
+                ..props
+            },
+            false,
+            0x133b384e0f40ab3f,
+        ),
+        (
+            "hooke (given k), no tangential",
+            ContactModel {
+                normal: hooke(HookeStiffness::Given(2e3)),
+                tangential: Tangential::None,
+                ..d
+            },
+            props,
+            false,
+            0xecbb0d8a8efca3fd,
+        ),
+        (
+            "hooke (from velocity), clipped, two materials",
+            ContactModel {
+                normal: hooke(HookeStiffness::FromVelocity(1.0)),
+                damping: Damping::Clipped,
+                ..d
+            },
+            props,
+            true,
+            0x1734d5e1cb7608c1,
+        ),
+        (
+            "hooke (given k), elastic-plastic rolling",
+            ContactModel {
+                normal: hooke(HookeStiffness::Given(2e3)),
+                rolling: Rolling::ElasticPlastic,
+                ..d
+            },
+            props,
+            false,
+            0x9955357bf5c79c65,
+        ),
+    ];
+    let mut got = Vec::new();
+    for (name, model, pp, two, _) in cases {
+        let mut w = cloud_with(1200, 2e-6, model, pp, two);
+        for i in 0..w.len() {
+            let (x, v) = (w.positions()[i], w.velocities()[i]);
+            w.set_velocity(i, v - x * 100.0, V3::ZERO).unwrap();
+        }
+        w.run(300).unwrap();
+        assert!(w.contact_count() > 0, "{name}: no contacts");
+        got.push((name, w.state_hash()));
+    }
+    for (name, h) in &got {
+        println!("{name}: {h:#018x}");
+    }
+    for ((name, h), case) in got.iter().zip(cases.iter()) {
+        assert_eq!(*h, case.4, "{name}: golden moved: got {h:#018x}");
     }
 }
 

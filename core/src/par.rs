@@ -11,8 +11,6 @@
 
 /// Particles per chunk in per-particle passes.
 pub const PARTICLE_CHUNK: usize = 512;
-/// Contacts per chunk in per-contact passes.
-pub const CONTACT_CHUNK: usize = 1024;
 /// Superquadric list entries per chunk (a narrow-phase solve costs about as much as a few
 /// hundred sphere pairs, so smaller chunks already amortise the fork-join).
 pub const SQ_CHUNK: usize = 64;

@@ -1963,7 +1963,7 @@ impl World {
         kick: Option<f64>,
         fuse: bool,
     ) -> ((u32, u32), Option<Stage1>) {
-        use crate::contact::lanes::{self, PairInputs};
+        use crate::contact::pairs::{self, PairInputs};
         let t0 = self.tic();
         let stride = self.stride as usize;
         let hl = self.cfg.contact.history_len();
@@ -1988,7 +1988,7 @@ impl World {
             let lists = &this.lists;
             let s = &this.scratch;
             let inp = PairInputs {
-                pair_i: &lists.pair_i,
+                pair_start: &lists.pair_start,
                 pair_j: &lists.pair_j,
                 pos: &this.pos,
                 vel: &this.vel,
@@ -2027,12 +2027,12 @@ impl World {
                     p.force[l] = f;
                     p.torque[l] = t;
                 }
-                let bad_pair = lanes::pair_block(
+                let bad_pair = pairs::pair_block(
                     model,
                     inp,
                     lists.pair_start[p0] as usize,
                     lists.pair_start[p0 + nb] as usize,
-                    lanes::BlockOut {
+                    pairs::BlockOut {
                         p0,
                         force: p.force,
                         torque: p.torque,
