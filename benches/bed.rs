@@ -33,7 +33,9 @@
 //! is repeated. N = 200 000 is the settled 50 000 bed tiled 2×2 in x, y (as `replicate_data.py`)
 //! and relaxed as `in.resettle` (1000 damped + 1000 free steps); N = 1 000 000 (tsubu only) is
 //! the 50 000 bed tiled 4×5, relaxed 200 + 200 steps. Settled beds (with their contact history)
-//! are cached as JSON checkpoints under `target/tsubu-bench/`.
+//! are cached as JSON checkpoints under `target/tsubu-bench/`; a loaded bed has its lists
+//! marked stale, so the first warm-up step rebuilds them and sorts the particles along the
+//! Morton curve.
 //!
 //! Bedcdt (scene b): the settled bed with constant-torque rolling friction μ_r = 0.1 (the
 //! checkpoint's contact model and pair table are switched; the contact history is kept).
@@ -348,6 +350,11 @@ fn load_cached(scene: &Scene) -> Option<World> {
     }
     let path = cache_path(scene);
     let text = std::fs::read_to_string(&path).ok()?;
+    // The cached bed keeps the storage order of the engine that settled it (an older one may
+    // not have sorted along the Morton curve, and a settled bed may never rebuild its lists):
+    // mark its lists stale so that the first warm-up step rebuilds them and sorts the
+    // particles, as a world built by this engine is sorted at its first step.
+    let text = text.replacen("\"lists_valid\":true", "\"lists_valid\":false", 1);
     match serde_json::from_str::<World>(&text) {
         Ok(mut w) => match w.after_restore() {
             Ok(()) if w.len() == scene.n as usize => {

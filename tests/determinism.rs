@@ -213,7 +213,7 @@ fn run_gives_the_removals_and_errors_of_single_steps() {
 #[cfg(feature = "rayon")]
 #[test]
 fn same_bits_for_1_2_4_threads() {
-    // Enough particles for several parallel chunks (512 particles, 1024 contacts per chunk).
+    // Enough particles for several parallel blocks (`par::PARTICLE_CHUNK` = 1024 particles).
     let n = 3000;
     let mut hashes = vec![];
     for t in [1, 2, 4] {

@@ -102,7 +102,7 @@ fn converging(n: u32) -> World {
 }
 
 /// Re-mint only with a commit that changes the arithmetic on purpose (see tests/determinism.rs).
-const GOLDEN_CLOUD: u64 = 0x219a87d0c374af1a;
+const GOLDEN_CLOUD: u64 = 0xfe9a25ead6800636;
 
 #[test]
 fn dense_cloud_golden_for_1_2_4_threads() {
@@ -253,7 +253,7 @@ fn block_split_loses_no_contact_force_or_torque() {
     }
     println!("pair contacts per particle: at most {max_contacts:.2}");
     // The cloud was dense enough that most particles touched several others (many pairs with
-    // partners in other blocks of 512 particles).
+    // partners in other blocks of 1024 particles).
     assert!(
         max_contacts > 1.5,
         "pair contacts per particle at most {max_contacts}"

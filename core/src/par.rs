@@ -9,8 +9,11 @@
 //! the whole stepping loop): from a thread outside the pool every parallel stage pays a hand-off
 //! to the pool and a wait.
 
-/// Particles per chunk in per-particle passes.
-pub const PARTICLE_CHUNK: usize = 512;
+/// Particles per chunk in per-particle passes, and per block of the sphere pair pass (whose
+/// pairs with partners in other blocks go through spill slots). 1024 since session 8: against
+/// 512, a quarter instead of 43 % of the list pairs spill in the 10 000 bed, and still ten
+/// blocks to share between threads there.
+pub const PARTICLE_CHUNK: usize = 1024;
 /// Superquadric list entries per chunk (a narrow-phase solve costs about as much as a few
 /// hundred sphere pairs, so smaller chunks already amortise the fork-join).
 pub const SQ_CHUNK: usize = 64;
