@@ -1,30 +1,32 @@
 //! The pair pass over particle blocks (core/src/world.rs `compute_forces`, core/src/contact.rs
 //! `pairs::pair_block`): each block adds its contacts to its own particles directly and to
 //! particles of other blocks through spill slots. Nothing may be lost or counted twice: in a
-//! dense cloud spread over many blocks, without gravity or walls, the contact forces sum to zero
-//! and the contact torques balance the moments of the forces, at every step. The cloud's state
-//! hash is also a golden (a dense scene: the summation order of every force shows in it) and
-//! the same for 1, 2 and 4 threads.
+//! dense cloud of 3000 spheres in 3 blocks, without gravity or walls, the contact forces sum to
+//! zero and the contact torques balance the moments of the forces, at every step. The cloud's
+//! state hash is also a golden (a dense scene: the summation order of every force shows in it)
+//! and the same for 1, 2 and 4 threads; so is the same cloud under every contact model.
 use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::*;
 
+const PROPS: PairProps = PairProps {
+    restitution: 0.6,
+    friction: 0.5,
+    rolling_friction: 0.1,
+    rolling_damping: 0.3,
+    cohesion: 0.0,
+};
+
 fn cloud(n: u32) -> World {
-    let props = PairProps {
-        restitution: 0.6,
-        friction: 0.5,
-        rolling_friction: 0.1,
-        rolling_damping: 0.3,
-        cohesion: 0.0,
-    };
     let model = ContactModel {
         rolling: Rolling::ElasticPlastic,
         ..ContactModel::default()
     };
-    cloud_with(n, 5e-6, model, props, false)
+    cloud_with(n, 5e-6, model, PROPS, false)
 }
 
 /// A cloud of two sizes with the given contact model; with `two_materials`, every other
-/// particle is of a second, stiffer and lighter material (pair coefficients per material pair).
+/// particle is of a second, stiffer and lighter material, whose pairs have other coefficients
+/// (restitution, friction, rolling friction and damping, cohesion).
 fn cloud_with(
     n: u32,
     dt: f64,
@@ -75,7 +77,9 @@ fn cloud_with(
         let stiff = PairProps {
             restitution: 0.4,
             friction: 0.3,
-            ..props
+            rolling_friction: 0.2,
+            rolling_damping: 0.5,
+            cohesion: 0.5 * props.cohesion,
         };
         w2.set_pair(m1, m2, stiff).unwrap();
         w2.set_pair(m2, m2, stiff).unwrap();
@@ -91,13 +95,18 @@ fn cloud_with(
 
 /// A converging cloud: every particle moves towards the centre, so contacts form everywhere.
 fn converging(n: u32) -> World {
-    let mut w = cloud(n);
+    let w = converge(cloud(n));
+    assert_eq!(w.len(), n as usize);
+    w
+}
+
+/// Every particle of `w` also moves towards the centre (100 /s times its distance).
+fn converge(mut w: World) -> World {
     for i in 0..w.len() {
         let x = w.positions()[i];
         let v = w.velocities()[i];
         w.set_velocity(i, v - x * 100.0, V3::ZERO).unwrap();
     }
-    assert_eq!(w.len(), n as usize);
     w
 }
 
@@ -123,42 +132,49 @@ fn dense_cloud_golden_for_1_2_4_threads() {
     }
 }
 
-/// Every branch of the pair kernel, each in a converging cloud (two materials where marked):
-/// the goldens were minted with the batch kernel this one replaced (commit `d97620e`), so they
-/// hold the bits of every contact model across that change.
+/// The contact models of the pair kernel, each in a dense converging cloud (3000 particles in
+/// 3 blocks; two materials with their own pair coefficients where marked). The goldens were
+/// minted with the batch kernel this one replaced (the kernel of `d97620e` with blocks of
+/// 1024), so they hold the bits of every model, and the order of each particle's sums,
+/// across that change.
 #[test]
 fn every_contact_model_keeps_its_golden() {
-    let props = PairProps {
-        restitution: 0.6,
-        friction: 0.5,
-        rolling_friction: 0.1,
-        rolling_damping: 0.3,
-        cohesion: 0.0,
+    let props = PROPS;
+    let coh = PairProps {
+        cohesion: 3e4,
+        ..props
     };
     let hooke = |s| NormalModel::Hooke { stiffness: s };
+    let given = hooke(HookeStiffness::Given(2e3));
     let d = ContactModel::default();
-    let cases: [(&str, ContactModel, PairProps, bool, u64); 7] = [
-        ("hertz", d, props, false, 0xc5e7c1bf6f4d1726),
+    let cdt = Rolling::ConstantTorque;
+    let epsd = Rolling::ElasticPlastic;
+    let cases: [(&str, ContactModel, PairProps, bool, u64); 10] = [
+        ("hertz", d, props, false, 0x55af93f8a590add9),
         (
-            "hertz, two materials, constant-torque rolling",
-            ContactModel {
-                rolling: Rolling::ConstantTorque,
-                ..d
-            },
+            "hertz, constant-torque rolling",
+            ContactModel { rolling: cdt, ..d },
             props,
-            true,
-            0xc621c0210cc574ba,
+            false,
+            0x2a109ce744d1b99d,
         ),
         (
-            "hertz, clipped damping, elastic-plastic rolling, two materials",
+            "hertz, two materials, constant-torque rolling",
+            ContactModel { rolling: cdt, ..d },
+            props,
+            true,
+            0x8a2f4370f899e623,
+        ),
+        (
+            "hertz, clipped, elastic-plastic rolling, two materials",
             ContactModel {
                 damping: Damping::Clipped,
-                rolling: Rolling::ElasticPlastic,
+                rolling: epsd,
                 ..d
             },
             props,
             true,
-            0x83812a1ec6711199,
+            0x4b20b2adfe42583b,
         ),
         (
             "hertz, SJKR cohesion",
@@ -166,23 +182,30 @@ fn every_contact_model_keeps_its_golden() {
                 cohesion: Cohesion::Sjkr,
                 ..d
             },
-            PairProps {
-                cohesion: 3e4,
-                ..props
-            },
+            coh,
             false,
-            0x133b384e0f40ab3f,
+            0x252786d2f4e07301,
+        ),
+        (
+            "hertz, SJKR cohesion, two materials",
+            ContactModel {
+                cohesion: Cohesion::Sjkr,
+                ..d
+            },
+            coh,
+            true,
+            0x10f766c5de4a0824,
         ),
         (
             "hooke (given k), no tangential",
             ContactModel {
-                normal: hooke(HookeStiffness::Given(2e3)),
+                normal: given,
                 tangential: Tangential::None,
                 ..d
             },
             props,
             false,
-            0xecbb0d8a8efca3fd,
+            0x361df4ed2f86a058,
         ),
         (
             "hooke (from velocity), clipped, two materials",
@@ -193,35 +216,52 @@ fn every_contact_model_keeps_its_golden() {
             },
             props,
             true,
-            0x1734d5e1cb7608c1,
+            0xc0d024713331215a,
         ),
         (
-            "hooke (given k), elastic-plastic rolling",
+            "hooke (given k), elastic-plastic rolling, cohesion",
             ContactModel {
-                normal: hooke(HookeStiffness::Given(2e3)),
-                rolling: Rolling::ElasticPlastic,
+                normal: given,
+                rolling: epsd,
+                cohesion: Cohesion::Sjkr,
+                ..d
+            },
+            coh,
+            false,
+            0x3c754b98887ea90c,
+        ),
+        (
+            "hertz, no tangential, constant-torque rolling",
+            ContactModel {
+                tangential: Tangential::None,
+                rolling: cdt,
                 ..d
             },
             props,
             false,
-            0x9955357bf5c79c65,
+            0x44f48cae0b8ef1af,
         ),
     ];
     let mut got = Vec::new();
     for (name, model, pp, two, _) in cases {
-        let mut w = cloud_with(1200, 2e-6, model, pp, two);
-        for i in 0..w.len() {
-            let (x, v) = (w.positions()[i], w.velocities()[i]);
-            w.set_velocity(i, v - x * 100.0, V3::ZERO).unwrap();
+        let mut w = converge(cloud_with(3000, 2e-6, model, pp, two));
+        let mut most = 0.0f64;
+        for _ in 0..6 {
+            w.run(250).unwrap();
+            most = most.max(w.contact_count() as f64 / w.len() as f64);
         }
-        w.run(300).unwrap();
-        assert!(w.contact_count() > 0, "{name}: no contacts");
-        got.push((name, w.state_hash()));
+        got.push((name, w.state_hash(), most));
     }
-    for (name, h) in &got {
-        println!("{name}: {h:#018x}");
+    for (name, h, most) in &got {
+        println!("{name}: {h:#018x}, at most {most:.2} pair contacts per particle");
     }
-    for ((name, h), case) in got.iter().zip(cases.iter()) {
+    for ((name, h, most), case) in got.iter().zip(cases.iter()) {
+        // Dense: most particles touch others, many across blocks, so the order of their sums
+        // shows in the hash.
+        assert!(
+            *most > 0.9,
+            "{name}: only {most:.2} pair contacts per particle"
+        );
         assert_eq!(*h, case.4, "{name}: golden moved: got {h:#018x}");
     }
 }

@@ -683,7 +683,8 @@ pub(crate) mod pairs {
                 let rj = radius[j];
                 let sum = ri + rj;
                 let h = &mut hist[l * stride..l * stride + hl];
-                if d.norm2() >= sum * sum {
+                let touch = d.norm2() < sum * sum;
+                if !touch {
                     for x in h.iter_mut() {
                         *x = 0.0;
                     }

@@ -1974,7 +1974,7 @@ impl World {
         let g = self.cfg.gravity;
         let ext = self.ext_on();
         // Pair pass, over particle blocks: each block sets its particles' base loads, then
-        // evaluates its rows (in SIMD batches) and adds every contact to the block's particles
+        // evaluates its rows (one owner, one contact at a time) and adds every contact to the block's particles
         // in pair order, or to the pair's spill slot where the partner is in another block;
         // then its particles' wall contacts, in list order.
         let mut force = core::mem::take(&mut self.force);

@@ -9,7 +9,7 @@
 //!   [`crate::rigid`], energy, hash and checkpoint of the body state are the clump code path.
 //! * **Own contact list.** Every list pair in which either side is a superquadric goes into
 //!   the list kept here (rows by owner, the owner always a superquadric; superquadric pairs once,
-//!   owner the lower new storage index), never into the sphere list, so the SIMD sphere kernel
+//!   owner the lower new storage index), never into the sphere list, so the sphere pair kernel
 //!   and the sphere gather are untouched. Each entry keeps `(a, b)` with `id(a) < id(b)`: `a` is
 //!   body A of [`sq_pair`], so the warm start (A's body frame) and the tangential spring keep
 //!   their orientation across rebuilds (copied, never negated).

@@ -428,7 +428,8 @@ fn pkg_config_file_is_filled_for_a_prefix() {
 #[test]
 fn examples_run_with_floating_point_traps_on() {
     // Hosts such as OpenFOAM trap FE_INVALID, FE_DIVBYZERO and FE_OVERFLOW (SIGFPE): tsubu
-    // must not raise them, not even in lanes whose results are discarded. Each example runs
+    // must not raise them, not even for results it discards (the pair kernel guards its
+    // divisions and square roots by branches; this checks the compiled code). Each example runs
     // under the traps and must print exactly what it prints without them.
     for name in ["pour", "external_forces", "fluid_exchange", "errors"] {
         // Its own copy of the plain build (the other tests run examples/NAME concurrently).
