@@ -99,7 +99,8 @@ impl World {
             }
             let m = self.mass[i];
             e.kinetic_translational += 0.5 * m * self.vel[i].norm2();
-            e.kinetic_rotational += 0.5 * self.omega[i].norm2() / self.inv_inertia[i];
+            e.kinetic_rotational += 0.5 * self.omega[i].norm2()
+                / crate::world::inv_inertia(self.mass[i], self.radius[i]);
             e.potential_gravity -= m * g.dot(self.pos[i]);
         }
         if self.clumps.on() {
@@ -117,8 +118,7 @@ impl World {
         let stride = self.stride as usize;
         let hl = model.history_len();
         let mut sum = 0.0;
-        for k in 0..self.lists.pair_i.len() {
-            let i = self.lists.pair_i[k] as usize;
+        for (i, k) in self.lists.pairs() {
             let j = self.lists.pair_j[k] as usize;
             if let Some((g, _, _)) = self.pair_geom(i, j) {
                 let c = self.materials.coeffs(self.material[i], self.material[j]);
@@ -166,7 +166,6 @@ impl World {
             }
             fn lists(&mut self, l: &crate::world::Lists) {
                 self.v(&l.pair_start);
-                self.v(&l.pair_i);
                 self.v(&l.pair_j);
                 self.v(&l.pair_hist);
                 self.v(&l.wall_start);
@@ -180,8 +179,6 @@ impl World {
         a.v(&self.material);
         a.v(&self.radius);
         a.v(&self.mass);
-        a.v(&self.inv_mass);
-        a.v(&self.inv_inertia);
         for v in [
             &self.pos,
             &self.vel,
@@ -197,7 +194,6 @@ impl World {
         a.lists(&self.lists);
         let s = &self.scratch;
         a.lists(&s.back);
-        a.v(&s.carry_src);
         a.v(&s.carry_bits);
         a.v(&s.spill);
         a.v(&s.spill_start);
@@ -206,10 +202,7 @@ impl World {
         a.v(&s.srev_slot);
         a.v(&s.cell_rank);
         a.v(&s.cell_start);
-        a.v(&s.cell_of);
         a.v(&s.perm);
-        a.v(&s.tmp_v3);
-        a.v(&s.tmp_f64);
         a.v(&s.tmp_u32);
         a.v(&s.pending_removal);
         a.v(&self.removed_log);
@@ -220,7 +213,7 @@ impl World {
     /// plus skin, whether in contact or not).
     pub fn list_lengths(&self) -> (u64, u64) {
         (
-            self.lists.pair_i.len() as u64,
+            self.lists.pair_j.len() as u64,
             self.lists.wall_p.len() as u64,
         )
     }
@@ -228,11 +221,9 @@ impl World {
     /// Number of particle-particle contacts (overlapping pairs) in the current state, sphere
     /// pairs and superquadric pairs (a superquadric pair counts when its solve finds contact).
     pub fn contact_count(&self) -> u64 {
-        (0..self.lists.pair_i.len())
-            .filter(|&k| {
-                self.pair_geom(self.lists.pair_i[k] as usize, self.lists.pair_j[k] as usize)
-                    .is_some()
-            })
+        self.lists
+            .pairs()
+            .filter(|&(i, k)| self.pair_geom(i, self.lists.pair_j[k] as usize).is_some())
             .count() as u64
             + self.sq_contacts().1
     }
@@ -279,9 +270,9 @@ impl World {
             h.v3(self.pos0[i]);
         }
         let l = &self.lists;
-        h.u64(l.pair_i.len() as u64);
-        for k in 0..l.pair_i.len() {
-            h.u32(l.pair_i[k]);
+        h.u64(l.pair_j.len() as u64);
+        for (i, k) in l.pairs() {
+            h.u32(i as u32);
             h.u32(l.pair_j[k]);
         }
         for &x in &l.pair_hist {
@@ -329,8 +320,6 @@ impl World {
             self.material.len(),
             self.radius.len(),
             self.mass.len(),
-            self.inv_mass.len(),
-            self.inv_inertia.len(),
             self.pos.len(),
             self.vel.len(),
             self.omega.len(),
@@ -375,10 +364,9 @@ impl World {
                 && self.radius[i] <= cfg.max_radius
                 && self.mass[i] > 0.0
                 && self.mass[i].is_finite()
-                && self.inv_mass[i] > 0.0
-                && self.inv_mass[i].is_finite()
-                && self.inv_inertia[i] > 0.0
-                && self.inv_inertia[i].is_finite();
+                && crate::world::inv_mass(self.mass[i]).is_finite()
+                && crate::world::inv_inertia(self.mass[i], self.radius[i]) > 0.0
+                && crate::world::inv_inertia(self.mass[i], self.radius[i]).is_finite();
             if !ok {
                 return Err(corrupt_at(
                     "checkpoint particle properties (value: the storage index of the first bad particle)",
@@ -427,17 +415,16 @@ impl World {
                 && start.windows(2).all(|w| w[0] <= w[1])
                 && start[n] as usize == len
         };
-        if !rows_ok(&l.pair_start, l.pair_i.len())
-            || l.pair_j.len() != l.pair_i.len()
-            || l.pair_hist.len() != l.pair_i.len() * stride
-            || l.pair_i.len() > cap.pairs as usize
+        if !rows_ok(&l.pair_start, l.pair_j.len())
+            || l.pair_hist.len() != l.pair_j.len() * stride
+            || l.pair_j.len() > cap.pairs as usize
         {
             return Err(corrupt("checkpoint pair list"));
         }
         for i in 0..n {
             for k in l.pair_start[i]..l.pair_start[i + 1] {
                 let k = k as usize;
-                if l.pair_i[k] as usize != i || l.pair_j[k] as usize >= n {
+                if l.pair_j[k] as usize >= n {
                     return Err(corrupt_at(
                         "checkpoint pair list indices (value: the pair entry)",
                         k,
@@ -506,8 +493,6 @@ impl World {
         reserve(&mut self.material, np);
         reserve(&mut self.radius, np);
         reserve(&mut self.mass, np);
-        reserve(&mut self.inv_mass, np);
-        reserve(&mut self.inv_inertia, np);
         for v in [
             &mut self.pos,
             &mut self.vel,
@@ -534,7 +519,6 @@ impl World {
         let l = &mut self.lists;
         reserve(&mut l.pair_start, np + 1);
         reserve(&mut l.wall_start, np + 1);
-        reserve(&mut l.pair_i, cap.pairs as usize);
         reserve(&mut l.pair_j, cap.pairs as usize);
         reserve(&mut l.pair_hist, cap.pairs as usize * stride);
         reserve(&mut l.wall_p, cap.wall_contacts as usize);

@@ -286,7 +286,7 @@ impl Grid {
 pub(crate) struct Lists {
     /// Row starts of owner particles, len n + 1.
     pub(crate) pair_start: Vec<u32>,
-    pub(crate) pair_i: Vec<u32>,
+    /// Partner of each pair (its owner is the row: [`Lists::owner`]).
     pub(crate) pair_j: Vec<u32>,
     /// `stride` values per pair.
     pub(crate) pair_hist: Vec<f64>,
@@ -303,7 +303,6 @@ impl Lists {
         let n = c.particles as usize + 1;
         Lists {
             pair_start: Vec::with_capacity(n),
-            pair_i: Vec::with_capacity(c.pairs as usize),
             pair_j: Vec::with_capacity(c.pairs as usize),
             pair_hist: Vec::with_capacity(if pair_history {
                 c.pairs as usize * stride
@@ -316,9 +315,21 @@ impl Lists {
             wall_hist: Vec::with_capacity(c.wall_contacts as usize * stride),
         }
     }
+    /// The owner particle of pair entry `k` (`k < pair_j.len()`): the row holding it.
+    pub(crate) fn owner(&self, k: usize) -> usize {
+        self.pair_start.partition_point(|&s| s as usize <= k) - 1
+    }
+
+    /// The pair entries with their owners, in list order: `(owner, entry)`.
+    pub(crate) fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.pair_start
+            .windows(2)
+            .enumerate()
+            .flat_map(|(i, w)| (w[0] as usize..w[1] as usize).map(move |k| (i, k)))
+    }
+
     fn clear(&mut self) {
         self.pair_start.clear();
-        self.pair_i.clear();
         self.pair_j.clear();
         self.pair_hist.clear();
         self.wall_start.clear();
@@ -331,11 +342,8 @@ impl Lists {
 /// Buffers that hold no state between steps (rebuilt, never serialised).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Scratch {
-    /// The list being built at a rebuild (its pair history stays empty: see `carry_src`).
+    /// The list being built at a rebuild (its pair history stays empty: see `srev_slot`).
     pub(crate) back: Lists,
-    /// At a rebuild, per new pair entry: where its history comes from in the old list
-    /// (`1 + old entry`, bit 31 set when the old entry had the other orientation; 0: none).
-    pub(crate) carry_src: Vec<u32>,
     /// Two bits per list position for the in-place history permutation (referenced, filled).
     pub(crate) carry_bits: Vec<u64>,
     /// Spill slots of the pair pass: one per list pair whose partner is in another particle
@@ -345,7 +353,8 @@ pub(crate) struct Scratch {
     pub(crate) spill_start: Vec<u32>,
     pub(crate) wall_out: Vec<WallOut>,
     /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
-    /// `srev_slot`, in increasing slot order).
+    /// `srev_slot`, in increasing slot order). During a rebuild (which makes them again at
+    /// its end) they are its scratch: see `World::rebuild_lists`.
     pub(crate) srev_start: Vec<u32>,
     pub(crate) srev_slot: Vec<u32>,
     /// Storage rank of each grid cell (by linear cell index): cells are stored in Morton
@@ -353,10 +362,8 @@ pub(crate) struct Scratch {
     pub(crate) cell_rank: Vec<u32>,
     /// Start of each cell's particles, by cell rank (cells + 1 entries).
     pub(crate) cell_start: Vec<u32>,
-    pub(crate) cell_of: Vec<u32>,
     pub(crate) perm: Vec<u32>,
-    pub(crate) tmp_v3: Vec<V3>,
-    pub(crate) tmp_f64: Vec<f64>,
+    /// Scratch of the clump and superquadric parts of a rebuild (spheres leave it empty).
     pub(crate) tmp_u32: Vec<u32>,
     pub(crate) pending_removal: Vec<u32>,
     pub(crate) wall_force: Vec<V3>,
@@ -397,8 +404,6 @@ pub struct World {
     pub(crate) material: Vec<u32>,
     pub(crate) radius: Vec<f64>,
     pub(crate) mass: Vec<f64>,
-    pub(crate) inv_mass: Vec<f64>,
-    pub(crate) inv_inertia: Vec<f64>,
     pub(crate) pos: Vec<V3>,
     pub(crate) vel: Vec<V3>,
     pub(crate) omega: Vec<V3>,
@@ -562,7 +567,7 @@ fn pp_split<'a>(
     )
 }
 
-/// Bit 31 of a [`Scratch::carry_src`] entry: the old entry had the other orientation (history
+/// Bit 31 of a history source (in [`Scratch::srev_slot`] during a rebuild): the old entry had the other orientation (history
 /// negated).
 const CARRY_NEG: u32 = 1 << 31;
 
@@ -683,12 +688,102 @@ fn check_v3(field: &'static str, v: V3, id: Option<u32>) -> Result<V3> {
     }
 }
 
-fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32], tmp: &mut Vec<T>) {
-    tmp.clear();
-    for &p in perm {
-        tmp.push(v[p as usize]);
+/// 1 / m of a particle of mass `m` (not stored: one division, the bits a stored value had).
+#[inline(always)]
+pub(crate) fn inv_mass(m: f64) -> f64 {
+    1.0 / m
+}
+
+/// 1 / I of a sphere (or clump member) of mass `m` and radius `r`, I = 0.4 m r² (not stored).
+#[inline(always)]
+pub(crate) fn inv_inertia(m: f64, r: f64) -> f64 {
+    1.0 / (0.4 * m * r * r)
+}
+
+/// Bit 31 of a [`Scratch::perm`] entry while [`permute_in_place`] runs: that destination is done.
+const PERM_DONE: u32 = 1 << 31;
+
+/// What [`permute_in_place`] asks its mover to do.
+#[derive(Clone, Copy)]
+enum Move {
+    /// Copy element `from` to `to`.
+    Copy { to: usize, from: usize },
+    /// Hold element `from` aside (the start of a cycle).
+    Hold(usize),
+    /// Write the held element to `to` (the end of a cycle).
+    Put(usize),
+}
+
+/// Apply a gather permutation in place, without a copy of the arrays: afterwards element `p`
+/// (for `p < perm.len()`) holds what element `perm[p]` held before (of `n` elements; `perm`
+/// is injective, values `< n`; elements no destination reads, the removed particles, are
+/// overwritten or left beyond `perm.len()` for the caller to truncate). `mv` applies each
+/// move to every particle array. The moves form chains (starting at a destination whose old
+/// value nobody reads, marked 0 in `referenced`, n entries of scratch) and cycles (turned
+/// with one element held aside). `perm` is restored on return (bit 31 marks the done
+/// destinations meanwhile; the particle capacity is below 2^31).
+fn permute_in_place(
+    perm: &mut [u32],
+    n: usize,
+    referenced: &mut Vec<u32>,
+    mut mv: impl FnMut(Move),
+) {
+    let m = perm.len();
+    referenced.clear();
+    referenced.resize(n, 0);
+    for &o in perm.iter() {
+        referenced[o as usize] = 1;
     }
-    core::mem::swap(v, tmp);
+    // Chains: from a destination whose old value is not needed, back along its sources until
+    // a source that is not a destination (beyond `m`).
+    for (x, &r) in referenced[..m].iter().enumerate() {
+        if r != 0 {
+            continue;
+        }
+        let mut cur = x;
+        loop {
+            let from = perm[cur] as usize;
+            mv(Move::Copy { to: cur, from });
+            perm[cur] |= PERM_DONE;
+            if from >= m {
+                break;
+            }
+            cur = from;
+        }
+    }
+    // Cycles: every destination left reads from another destination left.
+    for x in 0..m {
+        if perm[x] & PERM_DONE != 0 {
+            continue;
+        }
+        mv(Move::Hold(x));
+        let mut cur = x;
+        loop {
+            let from = perm[cur] as usize;
+            perm[cur] |= PERM_DONE;
+            if from == x {
+                mv(Move::Put(cur));
+                break;
+            }
+            mv(Move::Copy { to: cur, from });
+            cur = from;
+        }
+    }
+    for p in perm.iter_mut() {
+        *p &= !PERM_DONE;
+    }
+}
+
+/// One particle's values in every array [`World::rebuild`] permutes (the element held aside by
+/// [`permute_in_place`]).
+#[derive(Clone, Copy, Default)]
+struct Held {
+    id: u32,
+    material: u32,
+    body: u32,
+    radius: f64,
+    mass: f64,
+    v3: [V3; 7],
 }
 
 impl World {
@@ -767,8 +862,6 @@ impl World {
             material: Vec::with_capacity(n),
             radius: Vec::with_capacity(n),
             mass: Vec::with_capacity(n),
-            inv_mass: Vec::with_capacity(n),
-            inv_inertia: Vec::with_capacity(n),
             pos: Vec::with_capacity(n),
             vel: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
@@ -804,21 +897,17 @@ impl World {
         let ncells = (self.grid.nx * self.grid.ny * self.grid.nz) as usize;
         let s = &mut self.scratch;
         s.back = Lists::with_capacity(&c, self.stride as usize, false);
-        s.carry_src = Vec::with_capacity(c.pairs as usize);
         s.carry_bits = Vec::with_capacity((c.pairs as usize).div_ceil(32) + 1);
         s.spill = Vec::with_capacity(c.pairs as usize);
         s.spill_start = Vec::with_capacity(n.div_ceil(par::PARTICLE_CHUNK) + 2);
         s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
-        s.srev_start = Vec::with_capacity(n + 1);
+        s.srev_start = Vec::with_capacity(n + 2);
         s.srev_slot = Vec::with_capacity(c.pairs as usize);
         s.cell_rank = self.grid.morton_ranks();
-        s.cell_start = Vec::with_capacity(ncells + 1);
-        s.cell_of = Vec::with_capacity(n);
+        s.cell_start = Vec::with_capacity(ncells + 2);
         s.perm = Vec::with_capacity(n);
-        s.tmp_v3 = Vec::with_capacity(n);
-        s.tmp_f64 = Vec::with_capacity(n);
-        // Also the cell counters of the rebuild's counting sort.
-        s.tmp_u32 = Vec::with_capacity(n.max(ncells + 1));
+        // Scratch of the clump and superquadric rebuilds only (never touched by spheres).
+        s.tmp_u32 = Vec::with_capacity(n);
         s.pending_removal = Vec::with_capacity(n);
         s.wall_force = Vec::with_capacity(c.walls as usize);
         s.wall_offset = Vec::with_capacity(c.walls as usize);
@@ -969,13 +1058,10 @@ impl World {
         }
         let r = p.radius;
         let mass = m.density * (4.0 / 3.0) * math::PI * r * r * r;
-        let inertia = 0.4 * mass * r * r;
         self.id.push(id);
         self.material.push(p.material);
         self.radius.push(r);
         self.mass.push(mass);
-        self.inv_mass.push(1.0 / mass);
-        self.inv_inertia.push(1.0 / inertia);
         self.pos.push(p.position);
         self.vel.push(p.velocity);
         self.omega.push(p.omega);
@@ -1417,8 +1503,7 @@ impl World {
                 let member = &self.clumps.body;
                 let force = &self.force;
                 let torque = &self.torque;
-                let inv_mass = &self.inv_mass;
-                let inv_inertia = &self.inv_inertia;
+                let (mass, radius) = (&self.mass, &self.radius);
                 let pos0 = &self.pos0;
                 let lo = self.cfg.domain_lo;
                 let hi = self.cfg.domain_hi;
@@ -1438,8 +1523,9 @@ impl World {
                                     // A clump member: already moved with its body.
                                     (x[l], v[l], w[l])
                                 } else {
-                                    let vi = v[l] + force[i] * (h * inv_mass[i]);
-                                    let wi = w[l] + torque[i] * (h * inv_inertia[i]);
+                                    let (m, r) = (mass[i], radius[i]);
+                                    let vi = v[l] + force[i] * (h * inv_mass(m));
+                                    let wi = w[l] + torque[i] * (h * inv_inertia(m, r));
                                     let xi = x[l] + vi * dt;
                                     v[l] = vi;
                                     w[l] = wi;
@@ -1520,8 +1606,7 @@ impl World {
         if sep_kick {
             let force = &self.force;
             let torque = &self.torque;
-            let inv_mass = &self.inv_mass;
-            let inv_inertia = &self.inv_inertia;
+            let (mass, radius) = (&self.mass, &self.radius);
             par::chunks2(
                 &mut self.vel,
                 par::PARTICLE_CHUNK,
@@ -1531,8 +1616,9 @@ impl World {
                     let base = ci * par::PARTICLE_CHUNK;
                     for l in 0..v.len() {
                         let i = base + l;
-                        v[l] += force[i] * (h * inv_mass[i]);
-                        w[l] += torque[i] * (h * inv_inertia[i]);
+                        let (m, r) = (mass[i], radius[i]);
+                        v[l] += force[i] * (h * inv_mass(m));
+                        w[l] += torque[i] * (h * inv_inertia(m, r));
                     }
                 },
             );
@@ -1552,6 +1638,21 @@ impl World {
     /// list, build wall lists, then apply the new order to all particle arrays. On a capacity
     /// error nothing has been changed.
     fn rebuild(&mut self) -> Result<()> {
+        let r = self.rebuild_lists();
+        if r.is_err() {
+            // The spill index was the rebuild's scratch: make it again for the old lists.
+            self.build_reverse();
+        }
+        r
+    }
+
+    /// [`World::rebuild`]. The spill index of the pair pass (`srev_start`, `srev_slot`) is
+    /// rebuilt from the new lists at the end and holds no state meanwhile, so its buffers are
+    /// the scratch: `srev_start` the cell of each particle, then the marks of the in-place
+    /// permutation; `srev_slot` where each new pair's history comes from in the old list
+    /// (`1 + old entry`, [`CARRY_NEG`] set when the old entry had the other orientation; 0:
+    /// none).
+    fn rebuild_lists(&mut self) -> Result<()> {
         let n = self.len();
         let grid = self.grid;
         let ncells = (grid.nx * grid.ny * grid.nz) as usize;
@@ -1560,42 +1661,43 @@ impl World {
         let t_now = self.time();
         let s = &mut self.scratch;
         // Cell of each particle; removed ones get u32::MAX.
-        s.cell_of.clear();
+        s.srev_start.clear();
         for i in 0..n {
-            s.cell_of
+            s.srev_start
                 .push(s.cell_rank[grid.index(grid.coords(self.pos[i])) as usize]);
         }
         for &i in &s.pending_removal {
-            s.cell_of[i as usize] = u32::MAX;
+            s.srev_start[i as usize] = u32::MAX;
         }
-        // Counting sort (stable).
+        // Counting sort (stable), without a cursor array: cell c's count goes to entry c + 2,
+        // so after the prefix sum entry c + 1 is c's start, used as its cursor, and ends as
+        // c's end, the start of c + 1.
         s.cell_start.clear();
-        s.cell_start.resize(ncells + 1, 0);
-        for &c in &s.cell_of {
+        s.cell_start.resize(ncells + 2, 0);
+        for &c in &s.srev_start {
             if c != u32::MAX {
-                s.cell_start[c as usize + 1] += 1;
+                s.cell_start[c as usize + 2] += 1;
             }
         }
-        for c in 0..ncells {
+        for c in 1..ncells + 1 {
             s.cell_start[c + 1] += s.cell_start[c];
         }
-        let n_new = s.cell_start[ncells] as usize;
+        let n_new = s.cell_start[ncells + 1] as usize;
         s.perm.clear();
         s.perm.resize(n_new, 0);
-        s.tmp_u32.clear();
-        s.tmp_u32.extend_from_slice(&s.cell_start[..ncells]);
-        for (i, &c) in s.cell_of.iter().enumerate() {
+        for (i, &c) in s.srev_start.iter().enumerate() {
             if c != u32::MAX {
-                let slot = &mut s.tmp_u32[c as usize];
+                let slot = &mut s.cell_start[c as usize + 1];
                 s.perm[*slot as usize] = i as u32;
                 *slot += 1;
             }
         }
+        s.cell_start.truncate(ncells + 1);
         // Build new lists into the back buffers, in new index space.
         let old = &self.lists;
         let back = &mut s.back;
         back.clear();
-        let carry = &mut s.carry_src;
+        let carry = &mut s.srev_slot;
         carry.clear();
         let cap_pairs = self.cfg.capacity.pairs as usize;
         let cap_walls = self.cfg.capacity.wall_contacts as usize;
@@ -1607,9 +1709,9 @@ impl World {
             let io = s.perm[p] as usize;
             let xi = self.pos[io];
             let ri = self.radius[io];
-            back.pair_start.push(back.pair_i.len() as u32);
+            back.pair_start.push(back.pair_j.len() as u32);
             back.wall_start.push(back.wall_p.len() as u32);
-            let c = s.cell_of[io];
+            let c = s.srev_start[io];
             let cc = grid.coords(xi);
             // Same cell, later particles; then the 13 forward cells.
             let bi = if body.is_empty() {
@@ -1634,10 +1736,9 @@ impl World {
                     let cut = ri + self.radius[jo] + skin;
                     if d.norm2() < cut * cut {
                         needed_pairs += 1;
-                        if back.pair_i.len() >= cap_pairs {
+                        if back.pair_j.len() >= cap_pairs {
                             continue;
                         }
-                        back.pair_i.push(p as u32);
                         back.pair_j.push(q as u32);
                         // Where the history comes from: the same orientation in io's old row,
                         // or reversed in jo's (copied in place after the build succeeds).
@@ -1717,7 +1818,7 @@ impl World {
                 needed: needed_walls as u64,
             });
         }
-        back.pair_start.push(back.pair_i.len() as u32);
+        back.pair_start.push(back.pair_j.len() as u32);
         back.wall_start.push(back.wall_p.len() as u32);
         if self.sqs.on() {
             let perm = core::mem::take(&mut s.perm);
@@ -1761,24 +1862,94 @@ impl World {
             }
         }
         s.pending_removal.clear();
-        let perm = &s.perm;
-        permute(&mut self.id, perm, &mut s.tmp_u32);
-        permute(&mut self.material, perm, &mut s.tmp_u32);
-        permute(&mut self.radius, perm, &mut s.tmp_f64);
-        permute(&mut self.mass, perm, &mut s.tmp_f64);
-        permute(&mut self.inv_mass, perm, &mut s.tmp_f64);
-        permute(&mut self.inv_inertia, perm, &mut s.tmp_f64);
-        permute(&mut self.pos, perm, &mut s.tmp_v3);
-        permute(&mut self.vel, perm, &mut s.tmp_v3);
-        permute(&mut self.omega, perm, &mut s.tmp_v3);
-        permute(&mut self.force, perm, &mut s.tmp_v3);
-        permute(&mut self.torque, perm, &mut s.tmp_v3);
-        if !self.ext_force.is_empty() {
-            permute(&mut self.ext_force, perm, &mut s.tmp_v3);
-            permute(&mut self.ext_torque, perm, &mut s.tmp_v3);
+        // The particle arrays, permuted in place (no copy of them: `srev_start` is the scratch).
+        {
+            let ext = !self.ext_force.is_empty();
+            let clumps = self.clumps.on();
+            let (id, material, radius) = (&mut self.id, &mut self.material, &mut self.radius);
+            let mass = &mut self.mass;
+            let (pos, vel, omega) = (&mut self.pos, &mut self.vel, &mut self.omega);
+            let (force, torque) = (&mut self.force, &mut self.torque);
+            let (ext_force, ext_torque) = (&mut self.ext_force, &mut self.ext_torque);
+            let body = &mut self.clumps.body;
+            let mut held = Held::default();
+            permute_in_place(&mut s.perm, n, &mut s.srev_start, |m| match m {
+                Move::Copy { to, from } => {
+                    id[to] = id[from];
+                    material[to] = material[from];
+                    radius[to] = radius[from];
+                    mass[to] = mass[from];
+                    pos[to] = pos[from];
+                    vel[to] = vel[from];
+                    omega[to] = omega[from];
+                    force[to] = force[from];
+                    torque[to] = torque[from];
+                    if ext {
+                        ext_force[to] = ext_force[from];
+                        ext_torque[to] = ext_torque[from];
+                    }
+                    if clumps {
+                        body[to] = body[from];
+                    }
+                }
+                Move::Hold(from) => {
+                    held = Held {
+                        id: id[from],
+                        material: material[from],
+                        body: if clumps { body[from] } else { 0 },
+                        radius: radius[from],
+                        mass: mass[from],
+                        v3: [
+                            pos[from],
+                            vel[from],
+                            omega[from],
+                            force[from],
+                            torque[from],
+                            if ext { ext_force[from] } else { V3::ZERO },
+                            if ext { ext_torque[from] } else { V3::ZERO },
+                        ],
+                    };
+                }
+                Move::Put(to) => {
+                    let h = &held;
+                    id[to] = h.id;
+                    material[to] = h.material;
+                    radius[to] = h.radius;
+                    mass[to] = h.mass;
+                    pos[to] = h.v3[0];
+                    vel[to] = h.v3[1];
+                    omega[to] = h.v3[2];
+                    force[to] = h.v3[3];
+                    torque[to] = h.v3[4];
+                    if ext {
+                        ext_force[to] = h.v3[5];
+                        ext_torque[to] = h.v3[6];
+                    }
+                    if clumps {
+                        body[to] = h.body;
+                    }
+                }
+            });
+            let m = s.perm.len();
+            id.truncate(m);
+            material.truncate(m);
+            radius.truncate(m);
+            mass.truncate(m);
+            pos.truncate(m);
+            vel.truncate(m);
+            omega.truncate(m);
+            force.truncate(m);
+            torque.truncate(m);
+            if ext {
+                ext_force.truncate(m);
+                ext_torque.truncate(m);
+            }
+            if clumps {
+                body.truncate(m);
+            }
         }
+        let perm = &s.perm;
         if self.clumps.on() {
-            permute(&mut self.clumps.body, perm, &mut s.tmp_u32);
             if removed_any {
                 self.clumps.drop_bodies_without_members(&mut s.tmp_u32);
             }
@@ -1794,12 +1965,11 @@ impl World {
         // Pair history: permuted in place from the old entries to the new ones.
         carry_in_place(
             &mut self.lists.pair_hist,
-            &s.carry_src,
+            &s.srev_slot,
             &mut s.carry_bits,
             stride,
         );
         core::mem::swap(&mut self.lists.pair_start, &mut s.back.pair_start);
-        core::mem::swap(&mut self.lists.pair_i, &mut s.back.pair_i);
         core::mem::swap(&mut self.lists.pair_j, &mut s.back.pair_j);
         core::mem::swap(&mut self.lists.wall_start, &mut s.back.wall_start);
         core::mem::swap(&mut self.lists.wall_p, &mut s.back.wall_p);
@@ -1822,7 +1992,9 @@ impl World {
         let s = &mut self.scratch;
         s.spill_start.clear();
         s.srev_start.clear();
-        s.srev_start.resize(n + 1, 0);
+        // Counts at j + 2, so that entry j + 1 is j's cursor (see the counting sort of
+        // `rebuild`); truncated to n + 1 at the end.
+        s.srev_start.resize(n + 2, 0);
         // The partners outside their owner's block, in pair order, block by block.
         let each_spilled = |f: &mut dyn FnMut(Option<usize>)| {
             for blk in 0..nblocks {
@@ -1842,26 +2014,25 @@ impl World {
             None => s.spill_start.push(slots),
             Some(j) => {
                 slots += 1;
-                s.srev_start[j + 1] += 1;
+                s.srev_start[j + 2] += 1;
             }
         });
         s.spill_start.push(slots);
-        for i in 0..n {
+        for i in 1..n + 1 {
             s.srev_start[i + 1] += s.srev_start[i];
         }
         s.srev_slot.clear();
         s.srev_slot.resize(slots as usize, 0);
-        s.tmp_u32.clear();
-        s.tmp_u32.extend_from_slice(&s.srev_start[..n]);
         let mut slot = 0u32;
         each_spilled(&mut |j| {
             if let Some(j) = j {
-                let at = &mut s.tmp_u32[j];
+                let at = &mut s.srev_start[j + 1];
                 s.srev_slot[*at as usize] = slot;
                 *at += 1;
                 slot += 1;
             }
         });
+        s.srev_start.truncate(n + 1);
         s.spill.clear();
         s.spill.resize(slots as usize, Spill::default());
         s.wall_out.clear();
@@ -2134,12 +2305,14 @@ impl World {
                     p.force[l] = f;
                     p.torque[l] = t;
                     if let Some(h) = kick {
-                        p.vel[l] += f * (h * this.inv_mass[i]);
-                        p.omega[l] += t * (h * this.inv_inertia[i]);
+                        let (mi, ri) = (this.mass[i], this.radius[i]);
+                        let (hm, hj) = (h * inv_mass(mi), h * inv_inertia(mi, ri));
+                        p.vel[l] += f * hm;
+                        p.omega[l] += t * hj;
                         if fuse {
                             // Stage 1 of the next step (the arithmetic of its own pass).
-                            let vi = p.vel[l] + f * (h * this.inv_mass[i]);
-                            let wi = p.omega[l] + t * (h * this.inv_inertia[i]);
+                            let vi = p.vel[l] + f * hm;
+                            let wi = p.omega[l] + t * hj;
                             let xi = p.pos[l] + vi * dt;
                             p.vel[l] = vi;
                             p.omega[l] = wi;
@@ -2183,7 +2356,7 @@ impl World {
         let limit = self.cfg.timestep.max_overlap_fraction;
         if bad.0 != u32::MAX {
             let k = bad.0 as usize;
-            let i = self.lists.pair_i[k] as usize;
+            let i = self.lists.owner(k);
             let j = self.lists.pair_j[k] as usize;
             let d = self.radius[i] + self.radius[j] - (self.pos[j] - self.pos[i]).norm();
             return Err(Error::ExcessiveOverlap {
@@ -2299,6 +2472,48 @@ mod tests {
             for (r, &(_, c)) in cells.iter().enumerate() {
                 assert_eq!(rank[c as usize], r as u32, "grid {nx}x{ny}x{nz}, cell {c}");
             }
+        }
+    }
+
+    /// The in-place permutation gives what a gather gives, for permutations (cycles of every
+    /// length, fixed points) and for injections that drop elements (chains: removed particles
+    /// at the front, the back and between), and leaves `perm` as it was.
+    #[test]
+    fn permute_in_place_is_a_gather() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = |k: usize| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % k as u64) as usize
+        };
+        let mut referenced = Vec::new();
+        for case in 0..400 {
+            let n = 1 + case % 37;
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            for k in (1..n).rev() {
+                order.swap(k, rnd(k + 1));
+            }
+            // Keep a random subset (all of them in a quarter of the cases).
+            let perm: Vec<u32> = if case % 4 == 0 {
+                order
+            } else {
+                let drop = rnd(n);
+                order.into_iter().filter(|_| rnd(n) >= drop).collect()
+            };
+            let old: Vec<u64> = (0..n as u64).map(|x| 1000 + x).collect();
+            let want: Vec<u64> = perm.iter().map(|&o| old[o as usize]).collect();
+            let mut v = old.clone();
+            let mut held = 0u64;
+            let mut p = perm.clone();
+            permute_in_place(&mut p, n, &mut referenced, |m| match m {
+                Move::Copy { to, from } => v[to] = v[from],
+                Move::Hold(from) => held = v[from],
+                Move::Put(to) => v[to] = held,
+            });
+            v.truncate(perm.len());
+            assert_eq!(v, want, "case {case}: perm {perm:?}");
+            assert_eq!(p, perm, "case {case}");
         }
     }
 }

@@ -512,8 +512,6 @@ impl World {
             let i = self.len() - 1;
             self.clumps.body[i] = b;
             self.mass[i] = mass;
-            self.inv_mass[i] = 1.0 / mass;
-            self.inv_inertia[i] = 1.0 / (0.4 * mass * p.radius * p.radius);
             self.force[i] = g * mass;
         }
         let c = &mut self.clumps;
