@@ -281,7 +281,7 @@ impl Grid {
 /// Verlet-list storage (compressed rows by owner particle). A rebuild builds the new indices in
 /// a second one (which holds no pair history) while reading the old, then carries the pair
 /// history in place ([`carry_in_place`]) and swaps the indices.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct Lists {
     /// Row starts of owner particles, len n + 1.
@@ -340,7 +340,7 @@ impl Lists {
 }
 
 /// Buffers that hold no state between steps (rebuilt, never serialised).
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct Scratch {
     /// The list being built at a rebuild (its pair history stays empty: see `srev_slot`).
     pub(crate) back: Lists,
@@ -389,7 +389,7 @@ pub(crate) const STAGES: [&str; 4] = ["integrate", "neighbour", "pairs+walls", "
 pub(crate) struct Tic(#[cfg(feature = "std")] Option<std::time::Instant>);
 
 /// A DEM world of spheres.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct World {
     pub(crate) cfg: WorldConfig,
@@ -436,6 +436,110 @@ pub struct World {
     pub(crate) stats: Stats,
     #[cfg_attr(feature = "serde", serde(skip))]
     pub(crate) scratch: Scratch,
+}
+
+/// A copy of `v` with `v`'s capacity (a derived clone would keep only its length, and the
+/// copy would then allocate when it grows inside a step).
+fn cap_clone<T: Clone>(v: &Vec<T>) -> Vec<T> {
+    let mut c = Vec::with_capacity(v.capacity());
+    c.extend_from_slice(v);
+    c
+}
+
+impl Clone for Lists {
+    fn clone(&self) -> Lists {
+        Lists {
+            pair_start: cap_clone(&self.pair_start),
+            pair_j: cap_clone(&self.pair_j),
+            pair_hist: cap_clone(&self.pair_hist),
+            wall_start: cap_clone(&self.wall_start),
+            wall_p: cap_clone(&self.wall_p),
+            wall_w: cap_clone(&self.wall_w),
+            wall_hist: cap_clone(&self.wall_hist),
+        }
+    }
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Scratch {
+        Scratch {
+            back: self.back.clone(),
+            carry_bits: cap_clone(&self.carry_bits),
+            spill: cap_clone(&self.spill),
+            spill_start: cap_clone(&self.spill_start),
+            wall_out: cap_clone(&self.wall_out),
+            srev_start: cap_clone(&self.srev_start),
+            srev_slot: cap_clone(&self.srev_slot),
+            cell_rank: cap_clone(&self.cell_rank),
+            cell_start: cap_clone(&self.cell_start),
+            perm: cap_clone(&self.perm),
+            tmp_u32: cap_clone(&self.tmp_u32),
+            pending_removal: cap_clone(&self.pending_removal),
+            wall_force: cap_clone(&self.wall_force),
+            wall_offset: cap_clone(&self.wall_offset),
+            wall_velocity: cap_clone(&self.wall_velocity),
+            timing: self.timing,
+            stage_s: self.stage_s,
+            stage1: self.stage1,
+        }
+    }
+}
+
+/// A copy that reserves what the original reserved, so that it steps without allocating too.
+impl Clone for World {
+    fn clone(&self) -> World {
+        let mut w = World {
+            cfg: self.cfg,
+            materials: self.materials.clone(),
+            walls: cap_clone(&self.walls),
+            grid: self.grid,
+            step: self.step,
+            next_id: self.next_id,
+            stride: self.stride,
+            id: cap_clone(&self.id),
+            material: cap_clone(&self.material),
+            radius: cap_clone(&self.radius),
+            mass: cap_clone(&self.mass),
+            pos: cap_clone(&self.pos),
+            vel: cap_clone(&self.vel),
+            omega: cap_clone(&self.omega),
+            force: cap_clone(&self.force),
+            torque: cap_clone(&self.torque),
+            ext_force: cap_clone(&self.ext_force),
+            ext_torque: cap_clone(&self.ext_torque),
+            pos0: cap_clone(&self.pos0),
+            wall_off0: cap_clone(&self.wall_off0),
+            lists: self.lists.clone(),
+            meshes: self.meshes.clone(),
+            clumps: self.clumps.clone(),
+            sqs: self.sqs.clone(),
+            lists_valid: self.lists_valid,
+            forces_valid: self.forces_valid,
+            dt_checked: self.dt_checked,
+            poisoned: self.poisoned,
+            removed_total: self.removed_total,
+            removed_log: cap_clone(&self.removed_log),
+            removed_log_overflow: self.removed_log_overflow,
+            stats: self.stats,
+            scratch: self.scratch.clone(),
+        };
+        // Meshes, clumps and superquadrics reserve as a restored checkpoint does.
+        let cap = w.cfg.capacity;
+        let (np, stride) = (cap.particles as usize, w.stride as usize);
+        if !w.meshes.walls.is_empty() {
+            w.meshes
+                .reserve(np, cap.wall_contacts as usize, stride, cap.walls as usize);
+        }
+        if w.clumps.on() {
+            let nb = w.clumps.capacity as usize;
+            w.clumps.reserve(np, nb);
+        }
+        if w.sqs.on() {
+            w.sqs
+                .reserve(np, cap.pairs as usize, cap.wall_contacts as usize, stride);
+        }
+        w
+    }
 }
 
 /// The per-particle state one chunk of the gather/kick pass writes: particles from `p0`.

@@ -1,0 +1,220 @@
+//! Fixed capacity: stepping never allocates. A counting global allocator watches the steps of
+//! worlds that rebuild their lists many times (particles falling into a box with a moving
+//! wall, 1 and 2 threads; a burst through an open outlet, which removes particles), and of a
+//! clone (which must keep the capacities of its original).
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
+use tsubu_core::*;
+
+struct Counting;
+
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: every call is forwarded to the system allocator unchanged; only a counter is added.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: the caller's contract is passed on as it is.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made while `f` runs, by any thread (this file holds one test, so nothing else
+/// of the test process allocates meanwhile).
+fn allocations_in<T>(f: impl FnOnce() -> T) -> (u64, T) {
+    let a0 = ALLOCS.load(Ordering::SeqCst);
+    let r = f();
+    (ALLOCS.load(Ordering::SeqCst) - a0, r)
+}
+
+/// Spheres of two sizes falling into a box whose lid moves down into them.
+fn falling(n: u32) -> World {
+    let half = 0.02;
+    let mut cfg = WorldConfig::new(
+        1e-5,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, 3.0 * half),
+        1.5e-3,
+        n,
+    );
+    cfg.skin = 0.3e-3;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    for (p, nrm) in [
+        (V3::new(-half, 0.0, 0.0), V3::X),
+        (V3::new(half, 0.0, 0.0), -V3::X),
+        (V3::new(0.0, -half, 0.0), V3::Y),
+        (V3::new(0.0, half, 0.0), -V3::Y),
+        (V3::new(0.0, 0.0, -half), V3::Z),
+    ] {
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: p,
+                normal: nrm,
+            },
+            material: m,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+    }
+    w.add_wall(Wall {
+        shape: WallShape::Disk {
+            center: V3::new(0.0, 0.0, 2.9 * half),
+            normal: -V3::Z,
+            radius: 0.9 * half,
+        },
+        material: m,
+        motion: WallMotion {
+            velocity: V3::new(0.0, 0.0, -0.5),
+            start: 0.0,
+            end: 1.0,
+        },
+    })
+    .unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, 2.5 * half),
+        },
+        n,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -0.5),
+            jitter: V3::new(0.3, 0.3, 0.3),
+        },
+        7,
+        1000,
+    )
+    .unwrap();
+    w
+}
+
+/// A ball of spheres flying apart through the faces of a small open domain (an outlet).
+fn burst() -> World {
+    let half = 0.01;
+    let mut cfg = WorldConfig::new(
+        5e-6,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, half),
+        1.0e-3,
+        1500,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.on_exit = ExitPolicy::Remove;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.0e-3, 0.5), (0.7e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-0.8 * half, -0.8 * half, -0.8 * half),
+            hi: V3::new(0.8 * half, 0.8 * half, 0.8 * half),
+        },
+        300,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::ZERO,
+            jitter: V3::new(0.5, 0.5, 0.5),
+        },
+        3,
+        1000,
+    )
+    .unwrap();
+    for i in 0..w.len() {
+        let x = w.positions()[i];
+        w.set_velocity(i, w.velocities()[i] + x * 150.0, V3::ZERO)
+            .unwrap();
+    }
+    w
+}
+
+/// `f` on a pool of `threads` rayon threads (without rayon: on this thread).
+fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    #[cfg(feature = "rayon")]
+    {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+    #[cfg(not(feature = "rayon"))]
+    {
+        let _ = threads;
+        f()
+    }
+}
+
+/// Step `w` (after one warm-up step, which may start the thread pool) with `threads` threads,
+/// in a `run` call and single steps; returns the allocations and the rebuilds.
+fn step_counting(w: &mut World, threads: usize, steps: u64) -> (u64, u64) {
+    with_threads(threads, || {
+        w.step().unwrap();
+        let b0 = w.stats().list_builds;
+        let (allocs, ()) = allocations_in(|| {
+            w.run(steps).unwrap();
+            for _ in 0..20 {
+                w.step().unwrap();
+            }
+        });
+        (allocs, w.stats().list_builds - b0)
+    })
+}
+
+// The three cases share the global counter, so they run in one test, one after the other.
+#[test]
+fn stepping_never_allocates() {
+    for threads in [1, 2] {
+        let mut w = falling(2000);
+        let (allocs, builds) = step_counting(&mut w, threads, 600);
+        assert!(builds >= 10, "only {builds} rebuilds");
+        assert!(w.wall_contact_count() > 0);
+        assert_eq!(
+            allocs, 0,
+            "{threads} threads: {allocs} allocations in 620 steps"
+        );
+    }
+
+    let mut w = burst();
+    let n0 = w.len();
+    let (allocs, builds) = step_counting(&mut w, 1, 500);
+    assert!(w.removed_total() > 30, "removed {}", w.removed_total());
+    assert!(w.len() < n0 && builds >= 5);
+    assert_eq!(allocs, 0, "burst: {allocs} allocations in 520 steps");
+
+    // A clone reserves what its original reserved.
+    let original = falling(2000);
+    let mut c = original.clone();
+    assert_eq!(c.memory_bytes(), original.memory_bytes());
+    let (allocs, builds) = step_counting(&mut c, 1, 600);
+    assert!(builds >= 10);
+    assert_eq!(allocs, 0, "clone: {allocs} allocations in 620 steps");
+}
