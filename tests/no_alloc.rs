@@ -45,15 +45,25 @@ fn allocations_in<T>(f: impl FnOnce() -> T) -> (u64, T) {
     (ALLOCS.load(Ordering::SeqCst) - a0, r)
 }
 
-/// Spheres of two sizes falling into a box whose lid moves down into them.
-fn falling(n: u32) -> World {
+/// Spheres of two sizes falling into a box whose lid moves down into them; with `full`, the
+/// particle capacity is the number placed (the buffers at their limits).
+fn falling(n: u32, full: bool) -> World {
+    let w = falling_with_capacity(n, n);
+    if full {
+        falling_with_capacity(n, w.len() as u32)
+    } else {
+        w
+    }
+}
+
+fn falling_with_capacity(n: u32, capacity: u32) -> World {
     let half = 0.02;
     let mut cfg = WorldConfig::new(
         1e-5,
         V3::new(-half, -half, -half),
         V3::new(half, half, 3.0 * half),
         1.5e-3,
-        n,
+        capacity,
     );
     cfg.skin = 0.3e-3;
     let mut w = World::new(cfg).unwrap();
@@ -113,15 +123,21 @@ fn falling(n: u32) -> World {
     w
 }
 
-/// A ball of spheres flying apart through the faces of a small open domain (an outlet).
+/// A ball of spheres flying apart through the faces of a small open domain (an outlet), with
+/// the particle capacity the number placed.
 fn burst() -> World {
+    let w = burst_with_capacity(1500);
+    burst_with_capacity(w.len() as u32)
+}
+
+fn burst_with_capacity(capacity: u32) -> World {
     let half = 0.01;
     let mut cfg = WorldConfig::new(
         5e-6,
         V3::new(-half, -half, -half),
         V3::new(half, half, half),
         1.0e-3,
-        1500,
+        capacity,
     );
     cfg.gravity = V3::ZERO;
     cfg.on_exit = ExitPolicy::Remove;
@@ -156,45 +172,79 @@ fn burst() -> World {
     w
 }
 
-/// `f` on a pool of `threads` rayon threads (without rayon: on this thread).
-fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+/// Thread pools made, and warmed, before anything is counted: a rayon worker allocates when it
+/// starts and when it exits, on its own thread and at its own time, so the pools of the test
+/// live until the last count is taken.
+struct Pools {
     #[cfg(feature = "rayon")]
-    {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(f)
+    pools: Vec<rayon::ThreadPool>,
+}
+
+impl Pools {
+    fn new() -> Pools {
+        #[cfg(feature = "rayon")]
+        {
+            let pools: Vec<rayon::ThreadPool> = [1, 2]
+                .iter()
+                .map(|&t| {
+                    let p = rayon::ThreadPoolBuilder::new()
+                        .num_threads(t)
+                        .build()
+                        .unwrap();
+                    // Every worker started; their deques and epochs used once.
+                    p.broadcast(|_| ());
+                    p.install(|| {
+                        let mut w = falling(300, false);
+                        w.run(50).unwrap();
+                    });
+                    p
+                })
+                .collect();
+            Pools { pools }
+        }
+        #[cfg(not(feature = "rayon"))]
+        Pools {}
     }
-    #[cfg(not(feature = "rayon"))]
-    {
-        let _ = threads;
-        f()
+
+    /// `f` on the pool of `threads` threads (1 or 2; without rayon: on this thread).
+    fn with<T: Send>(&self, threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        #[cfg(feature = "rayon")]
+        {
+            self.pools[threads - 1].install(f)
+        }
+        #[cfg(not(feature = "rayon"))]
+        {
+            let _ = threads;
+            f()
+        }
     }
 }
 
-/// Step `w` (after one warm-up step, which may start the thread pool) with `threads` threads,
-/// in a `run` call and single steps; returns the allocations and the rebuilds.
-fn step_counting(w: &mut World, threads: usize, steps: u64) -> (u64, u64) {
-    with_threads(threads, || {
-        w.step().unwrap();
-        let b0 = w.stats().list_builds;
-        let (allocs, ()) = allocations_in(|| {
+/// Step `w` from its first step on (which builds the lists) with `threads` threads, in a `run`
+/// call and single steps; returns the allocations and the rebuilds. The world's reserved
+/// memory must not change either.
+fn step_counting(pools: &Pools, w: &mut World, threads: usize, steps: u64) -> (u64, u64) {
+    let reserved = w.memory_bytes().0;
+    let b0 = w.stats().list_builds;
+    let (allocs, ()) = pools.with(threads, || {
+        allocations_in(|| {
             w.run(steps).unwrap();
             for _ in 0..20 {
                 w.step().unwrap();
             }
-        });
-        (allocs, w.stats().list_builds - b0)
-    })
+        })
+    });
+    assert_eq!(w.memory_bytes().0, reserved, "reserved memory changed");
+    (allocs, w.stats().list_builds - b0)
 }
 
-// The three cases share the global counter, so they run in one test, one after the other.
+// The cases share the global counter, so they run in one test, one after the other.
 #[test]
 fn stepping_never_allocates() {
+    let pools = Pools::new();
     for threads in [1, 2] {
-        let mut w = falling(2000);
-        let (allocs, builds) = step_counting(&mut w, threads, 600);
+        let mut w = falling(2000, true);
+        let (allocs, builds) = step_counting(&pools, &mut w, threads, 600);
         assert!(builds >= 10, "only {builds} rebuilds");
         assert!(w.wall_contact_count() > 0);
         assert_eq!(
@@ -205,16 +255,17 @@ fn stepping_never_allocates() {
 
     let mut w = burst();
     let n0 = w.len();
-    let (allocs, builds) = step_counting(&mut w, 1, 500);
+    let (allocs, builds) = step_counting(&pools, &mut w, 1, 500);
     assert!(w.removed_total() > 30, "removed {}", w.removed_total());
     assert!(w.len() < n0 && builds >= 5);
     assert_eq!(allocs, 0, "burst: {allocs} allocations in 520 steps");
 
     // A clone reserves what its original reserved.
-    let original = falling(2000);
+    let original = falling(2000, true);
     let mut c = original.clone();
     assert_eq!(c.memory_bytes(), original.memory_bytes());
-    let (allocs, builds) = step_counting(&mut c, 1, 600);
+    let (allocs, builds) = step_counting(&pools, &mut c, 1, 600);
     assert!(builds >= 10);
     assert_eq!(allocs, 0, "clone: {allocs} allocations in 620 steps");
+    drop(pools);
 }
