@@ -2,9 +2,9 @@
 //! worlds that rebuild their lists many times (particles falling into a box with a moving
 //! wall, 1 and 2 threads; a burst through an open outlet, which removes particles), and of a
 //! clone (which must keep the capacities of its original).
+mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
-use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
 use tsubu_core::*;
 
 struct Counting;
@@ -45,131 +45,21 @@ fn allocations_in<T>(f: impl FnOnce() -> T) -> (u64, T) {
     (ALLOCS.load(Ordering::SeqCst) - a0, r)
 }
 
-/// Spheres of two sizes falling into a box whose lid moves down into them; with `full`, the
+/// The falling box of `tests/common` (a tube lowered into the spheres); with `full`, the
 /// particle capacity is the number placed (the buffers at their limits).
 fn falling(n: u32, full: bool) -> World {
-    let w = falling_with_capacity(n, n);
+    let w = common::falling_box(Rolling::ElasticPlastic, n, n);
     if full {
-        falling_with_capacity(n, w.len() as u32)
+        common::falling_box(Rolling::ElasticPlastic, n, w.len() as u32)
     } else {
         w
     }
 }
 
-fn falling_with_capacity(n: u32, capacity: u32) -> World {
-    let half = 0.02;
-    let mut cfg = WorldConfig::new(
-        1e-5,
-        V3::new(-half, -half, -half),
-        V3::new(half, half, 3.0 * half),
-        1.5e-3,
-        capacity,
-    );
-    cfg.skin = 0.3e-3;
-    let mut w = World::new(cfg).unwrap();
-    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
-    for (p, nrm) in [
-        (V3::new(-half, 0.0, 0.0), V3::X),
-        (V3::new(half, 0.0, 0.0), -V3::X),
-        (V3::new(0.0, -half, 0.0), V3::Y),
-        (V3::new(0.0, half, 0.0), -V3::Y),
-        (V3::new(0.0, 0.0, -half), V3::Z),
-    ] {
-        w.add_wall(Wall {
-            shape: WallShape::Plane {
-                point: p,
-                normal: nrm,
-            },
-            material: m,
-            motion: WallMotion::default(),
-        })
-        .unwrap();
-    }
-    w.add_wall(Wall {
-        shape: WallShape::Disk {
-            center: V3::new(0.0, 0.0, 2.9 * half),
-            normal: -V3::Z,
-            radius: 0.9 * half,
-        },
-        material: m,
-        motion: WallMotion {
-            velocity: V3::new(0.0, 0.0, -0.5),
-            start: 0.0,
-            end: 1.0,
-        },
-    })
-    .unwrap();
-    let dist = SizeDistribution {
-        sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)],
-        basis: FractionBasis::Mass,
-    };
-    fill_random(
-        &mut w,
-        Region::Box {
-            lo: V3::new(-half, -half, -half),
-            hi: V3::new(half, half, 2.5 * half),
-        },
-        n,
-        &dist,
-        m,
-        InitialVelocity {
-            velocity: V3::new(0.0, 0.0, -0.5),
-            jitter: V3::new(0.3, 0.3, 0.3),
-        },
-        7,
-        1000,
-    )
-    .unwrap();
-    w
-}
-
-/// A ball of spheres flying apart through the faces of a small open domain (an outlet), with
-/// the particle capacity the number placed.
+/// The burst of `tests/common` through an outlet, with the particle capacity the number placed.
 fn burst() -> World {
-    let w = burst_with_capacity(1500);
-    burst_with_capacity(w.len() as u32)
-}
-
-fn burst_with_capacity(capacity: u32) -> World {
-    let half = 0.01;
-    let mut cfg = WorldConfig::new(
-        5e-6,
-        V3::new(-half, -half, -half),
-        V3::new(half, half, half),
-        1.0e-3,
-        capacity,
-    );
-    cfg.gravity = V3::ZERO;
-    cfg.on_exit = ExitPolicy::Remove;
-    let mut w = World::new(cfg).unwrap();
-    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
-    let dist = SizeDistribution {
-        sizes: vec![(1.0e-3, 0.5), (0.7e-3, 0.5)],
-        basis: FractionBasis::Mass,
-    };
-    fill_random(
-        &mut w,
-        Region::Box {
-            lo: V3::new(-0.8 * half, -0.8 * half, -0.8 * half),
-            hi: V3::new(0.8 * half, 0.8 * half, 0.8 * half),
-        },
-        300,
-        &dist,
-        m,
-        InitialVelocity {
-            velocity: V3::ZERO,
-            jitter: V3::new(0.5, 0.5, 0.5),
-        },
-        3,
-        1000,
-    )
-    .unwrap();
-    for i in 0..w.len() {
-        let x = w.positions()[i];
-        w.set_velocity(i, w.velocities()[i] + x * 150.0, V3::ZERO)
-            .unwrap();
-    }
-    w
+    let w = common::burst(ExitPolicy::Remove, 1500);
+    common::burst(ExitPolicy::Remove, w.len() as u32)
 }
 
 /// Thread pools made, and warmed, before anything is counted: a rayon worker allocates when it

@@ -140,3 +140,146 @@ where
     }
     a
 }
+
+/// A burst: a ball of about 300 spheres flying apart, out of a small open domain (no walls;
+/// `on_exit` says what happens at its faces), with particle capacity `capacity`.
+pub fn burst(on_exit: ExitPolicy, capacity: u32) -> World {
+    use tsubu_core::insert::{
+        fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution,
+    };
+    let half = 0.01;
+    let mut cfg = WorldConfig::new(
+        5e-6,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, half),
+        1.0e-3,
+        capacity,
+    );
+    cfg.gravity = V3::ZERO;
+    cfg.on_exit = on_exit;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.0e-3, 0.5), (0.7e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-0.8 * half, -0.8 * half, -0.8 * half),
+            hi: V3::new(0.8 * half, 0.8 * half, 0.8 * half),
+        },
+        300,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::ZERO,
+            jitter: V3::new(0.5, 0.5, 0.5),
+        },
+        3,
+        1000,
+    )
+    .unwrap();
+    for i in 0..w.len() {
+        let x = w.positions()[i];
+        w.set_velocity(i, w.velocities()[i] + x * 150.0, V3::ZERO)
+            .unwrap();
+    }
+    w
+}
+
+/// A box with five walls and a tube lowered into the falling spheres (2 sizes by mass, two
+/// materials, friction, `rolling`): `n` spheres asked for, particle capacity `capacity`.
+pub fn falling_box(rolling: Rolling, n: u32, capacity: u32) -> World {
+    use tsubu_core::insert::{
+        fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution,
+    };
+    let half = 0.02;
+    let mut cfg = WorldConfig::new(
+        1e-5,
+        V3::new(-half, -half, -half),
+        V3::new(half, half, 3.0 * half),
+        1.5e-3,
+        capacity,
+    );
+    cfg.contact = ContactModel {
+        rolling,
+        ..ContactModel::default()
+    };
+    cfg.default_pair = PairProps {
+        restitution: 0.6,
+        friction: 0.5,
+        rolling_friction: 0.1,
+        rolling_damping: 0.3,
+        cohesion: 0.0,
+    };
+    cfg.skin = 0.4e-3;
+    let mut w = World::new(cfg).unwrap();
+    let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+    let steel = w.add_material(Material::new(2e8, 0.3, 7800.0)).unwrap();
+    w.set_pair(
+        m,
+        steel,
+        PairProps {
+            restitution: 0.5,
+            friction: 0.3,
+            ..cfg.default_pair
+        },
+    )
+    .unwrap();
+    for (p, nrm) in [
+        (V3::new(-half, 0.0, 0.0), V3::X),
+        (V3::new(half, 0.0, 0.0), -V3::X),
+        (V3::new(0.0, -half, 0.0), V3::Y),
+        (V3::new(0.0, half, 0.0), -V3::Y),
+        (V3::new(0.0, 0.0, -half), V3::Z),
+    ] {
+        w.add_wall(Wall {
+            shape: WallShape::Plane {
+                point: p,
+                normal: nrm,
+            },
+            material: steel,
+            motion: WallMotion::default(),
+        })
+        .unwrap();
+    }
+    w.add_wall(Wall {
+        // A tube above the fill region, lowered into the falling particles.
+        shape: WallShape::Cylinder {
+            base: V3::new(0.0, 0.0, 2.55 * half),
+            axis: V3::Z,
+            radius: 0.9 * half,
+            length: 0.4 * half,
+        },
+        material: steel,
+        motion: WallMotion {
+            velocity: V3::new(0.0, 0.0, -0.05),
+            start: 0.0,
+            end: 1.0,
+        },
+    })
+    .unwrap();
+    let dist = SizeDistribution {
+        sizes: vec![(1.5e-3, 0.5), (1.0e-3, 0.5)],
+        basis: FractionBasis::Mass,
+    };
+    fill_random(
+        &mut w,
+        Region::Box {
+            lo: V3::new(-half, -half, -half),
+            hi: V3::new(half, half, 2.5 * half),
+        },
+        n,
+        &dist,
+        m,
+        InitialVelocity {
+            velocity: V3::new(0.0, 0.0, -0.5),
+            jitter: V3::new(0.2, 0.2, 0.2),
+        },
+        42,
+        1000,
+    )
+    .unwrap();
+    w
+}
