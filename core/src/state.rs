@@ -525,9 +525,8 @@ impl World {
         reserve(&mut l.wall_w, cap.wall_contacts as usize);
         reserve(&mut l.wall_hist, cap.wall_contacts as usize * stride);
         self.alloc_scratch();
+        self.reserve_parts();
         if !self.meshes.walls.is_empty() {
-            self.meshes
-                .reserve(np, cap.wall_contacts as usize, stride, cap.walls as usize);
             self.meshes.force.clear();
             self.meshes.force.resize(self.meshes.walls.len(), V3::ZERO);
         }
@@ -535,13 +534,7 @@ impl World {
             self.scratch.wall_force.push(V3::ZERO);
         }
         if self.clumps.on() {
-            let nb = self.clumps.capacity as usize;
-            self.clumps.reserve(np, nb);
             self.clumps.reindex(&self.id);
-        }
-        if self.sqs.on() {
-            self.sqs
-                .reserve(np, cap.pairs as usize, cap.wall_contacts as usize, stride);
         }
         self.build_reverse();
         self.dt_checked = false;

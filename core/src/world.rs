@@ -524,21 +524,29 @@ impl Clone for World {
             scratch: self.scratch.clone(),
         };
         // Meshes, clumps and superquadrics reserve as a restored checkpoint does.
-        let cap = w.cfg.capacity;
-        let (np, stride) = (cap.particles as usize, w.stride as usize);
-        if !w.meshes.walls.is_empty() {
-            w.meshes
+        w.reserve_parts();
+        w
+    }
+}
+
+impl World {
+    /// Reserve the capacities of the mesh walls, clumps and superquadrics the world has (their
+    /// contents kept): for a restored checkpoint and a clone.
+    pub(crate) fn reserve_parts(&mut self) {
+        let cap = self.cfg.capacity;
+        let (np, stride) = (cap.particles as usize, self.stride as usize);
+        if !self.meshes.walls.is_empty() {
+            self.meshes
                 .reserve(np, cap.wall_contacts as usize, stride, cap.walls as usize);
         }
-        if w.clumps.on() {
-            let nb = w.clumps.capacity as usize;
-            w.clumps.reserve(np, nb);
+        if self.clumps.on() {
+            let nb = self.clumps.capacity as usize;
+            self.clumps.reserve(np, nb);
         }
-        if w.sqs.on() {
-            w.sqs
+        if self.sqs.on() {
+            self.sqs
                 .reserve(np, cap.pairs as usize, cap.wall_contacts as usize, stride);
         }
-        w
     }
 }
 
@@ -671,8 +679,8 @@ fn pp_split<'a>(
     )
 }
 
-/// Bit 31 of a history source (in [`Scratch::srev_slot`] during a rebuild): the old entry had the other orientation (history
-/// negated).
+/// Bit 31 of a history source (in [`Scratch::srev_slot`] during a rebuild): the old entry had
+/// the other orientation (history negated).
 const CARRY_NEG: u32 = 1 << 31;
 
 /// The most history values a sphere contact keeps (tangential 3 + rolling 3).
@@ -855,9 +863,14 @@ fn permute_in_place(
             cur = from;
         }
     }
-    // Cycles: every destination left reads from another destination left.
+    // Cycles: every destination left reads from another destination left. A fixed point (most
+    // of them in a bed already sorted) needs no move.
     for x in 0..m {
         if perm[x] & PERM_DONE != 0 {
+            continue;
+        }
+        if perm[x] as usize == x {
+            perm[x] |= PERM_DONE;
             continue;
         }
         mv(Move::Hold(x));
@@ -888,6 +901,74 @@ struct Held {
     radius: f64,
     mass: f64,
     v3: [V3; 7],
+}
+
+/// The particle arrays [`World::rebuild`] permutes: position, velocity, spin, force, torque,
+/// external force and torque (`v3`, the last two only with `ext`), and the clump body of each
+/// particle (only with `clumps`).
+struct ParticleArrays<'a> {
+    ext: bool,
+    clumps: bool,
+    id: &'a mut Vec<u32>,
+    material: &'a mut Vec<u32>,
+    radius: &'a mut Vec<f64>,
+    mass: &'a mut Vec<f64>,
+    v3: [&'a mut Vec<V3>; 7],
+    body: &'a mut Vec<u32>,
+}
+
+impl ParticleArrays<'_> {
+    /// The number of `v3` arrays in use.
+    fn nv3(&self) -> usize {
+        if self.ext {
+            7
+        } else {
+            5
+        }
+    }
+
+    fn get(&self, i: usize) -> Held {
+        let mut h = Held {
+            id: self.id[i],
+            material: self.material[i],
+            body: if self.clumps { self.body[i] } else { 0 },
+            radius: self.radius[i],
+            mass: self.mass[i],
+            v3: [V3::ZERO; 7],
+        };
+        for (k, a) in self.v3[..self.nv3()].iter().enumerate() {
+            h.v3[k] = a[i];
+        }
+        h
+    }
+
+    fn set(&mut self, i: usize, h: &Held) {
+        self.id[i] = h.id;
+        self.material[i] = h.material;
+        self.radius[i] = h.radius;
+        self.mass[i] = h.mass;
+        let nv3 = self.nv3();
+        for (k, a) in self.v3[..nv3].iter_mut().enumerate() {
+            a[i] = h.v3[k];
+        }
+        if self.clumps {
+            self.body[i] = h.body;
+        }
+    }
+
+    fn truncate(&mut self, m: usize) {
+        self.id.truncate(m);
+        self.material.truncate(m);
+        self.radius.truncate(m);
+        self.mass.truncate(m);
+        let nv3 = self.nv3();
+        for a in self.v3[..nv3].iter_mut() {
+            a.truncate(m);
+        }
+        if self.clumps {
+            self.body.truncate(m);
+        }
+    }
 }
 
 impl World {
@@ -1968,89 +2049,34 @@ impl World {
         s.pending_removal.clear();
         // The particle arrays, permuted in place (no copy of them: `srev_start` is the scratch).
         {
-            let ext = !self.ext_force.is_empty();
-            let clumps = self.clumps.on();
-            let (id, material, radius) = (&mut self.id, &mut self.material, &mut self.radius);
-            let mass = &mut self.mass;
-            let (pos, vel, omega) = (&mut self.pos, &mut self.vel, &mut self.omega);
-            let (force, torque) = (&mut self.force, &mut self.torque);
-            let (ext_force, ext_torque) = (&mut self.ext_force, &mut self.ext_torque);
-            let body = &mut self.clumps.body;
+            let mut p = ParticleArrays {
+                ext: !self.ext_force.is_empty(),
+                clumps: self.clumps.on(),
+                id: &mut self.id,
+                material: &mut self.material,
+                radius: &mut self.radius,
+                mass: &mut self.mass,
+                v3: [
+                    &mut self.pos,
+                    &mut self.vel,
+                    &mut self.omega,
+                    &mut self.force,
+                    &mut self.torque,
+                    &mut self.ext_force,
+                    &mut self.ext_torque,
+                ],
+                body: &mut self.clumps.body,
+            };
             let mut held = Held::default();
             permute_in_place(&mut s.perm, n, &mut s.srev_start, |m| match m {
                 Move::Copy { to, from } => {
-                    id[to] = id[from];
-                    material[to] = material[from];
-                    radius[to] = radius[from];
-                    mass[to] = mass[from];
-                    pos[to] = pos[from];
-                    vel[to] = vel[from];
-                    omega[to] = omega[from];
-                    force[to] = force[from];
-                    torque[to] = torque[from];
-                    if ext {
-                        ext_force[to] = ext_force[from];
-                        ext_torque[to] = ext_torque[from];
-                    }
-                    if clumps {
-                        body[to] = body[from];
-                    }
+                    let h = p.get(from);
+                    p.set(to, &h);
                 }
-                Move::Hold(from) => {
-                    held = Held {
-                        id: id[from],
-                        material: material[from],
-                        body: if clumps { body[from] } else { 0 },
-                        radius: radius[from],
-                        mass: mass[from],
-                        v3: [
-                            pos[from],
-                            vel[from],
-                            omega[from],
-                            force[from],
-                            torque[from],
-                            if ext { ext_force[from] } else { V3::ZERO },
-                            if ext { ext_torque[from] } else { V3::ZERO },
-                        ],
-                    };
-                }
-                Move::Put(to) => {
-                    let h = &held;
-                    id[to] = h.id;
-                    material[to] = h.material;
-                    radius[to] = h.radius;
-                    mass[to] = h.mass;
-                    pos[to] = h.v3[0];
-                    vel[to] = h.v3[1];
-                    omega[to] = h.v3[2];
-                    force[to] = h.v3[3];
-                    torque[to] = h.v3[4];
-                    if ext {
-                        ext_force[to] = h.v3[5];
-                        ext_torque[to] = h.v3[6];
-                    }
-                    if clumps {
-                        body[to] = h.body;
-                    }
-                }
+                Move::Hold(from) => held = p.get(from),
+                Move::Put(to) => p.set(to, &held),
             });
-            let m = s.perm.len();
-            id.truncate(m);
-            material.truncate(m);
-            radius.truncate(m);
-            mass.truncate(m);
-            pos.truncate(m);
-            vel.truncate(m);
-            omega.truncate(m);
-            force.truncate(m);
-            torque.truncate(m);
-            if ext {
-                ext_force.truncate(m);
-                ext_torque.truncate(m);
-            }
-            if clumps {
-                body.truncate(m);
-            }
+            p.truncate(s.perm.len());
         }
         let perm = &s.perm;
         if self.clumps.on() {
@@ -2249,8 +2275,9 @@ impl World {
         let g = self.cfg.gravity;
         let ext = self.ext_on();
         // Pair pass, over particle blocks: each block sets its particles' base loads, then
-        // evaluates its rows (one owner, one contact at a time) and adds every contact to the block's particles
-        // in pair order, or to the pair's spill slot where the partner is in another block;
+        // evaluates its rows (one owner, one contact at a time) and adds every contact to the
+        // block's particles in pair order, or to the pair's spill slot where the partner is in
+        // another block;
         // then its particles' wall contacts, in list order.
         let mut force = core::mem::take(&mut self.force);
         let mut torque = core::mem::take(&mut self.torque);
