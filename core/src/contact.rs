@@ -363,6 +363,7 @@ pub fn contact_force(
 /// contact, so they predict perfectly); the bits are those of the scalar path.
 pub(crate) mod pairs {
     use super::{hooke_kn, Cohesion, ContactModel, Damping, NormalModel, Rolling, Tangential};
+    use crate::hist::{bit, Cursor};
     use crate::material::MaterialTable;
     use crate::math;
     use crate::vec3::V3;
@@ -620,10 +621,17 @@ pub(crate) mod pairs {
     /// Evaluate the pairs `k0..k1` (the rows of one particle block, see [`BlockOut`]) and add
     /// each contact's force and torques to its two particles in pair order: directly where the
     /// particle is in the block, into the pair's spill slot (force on the owner, torque on the
-    /// partner) where the partner is not. Pairs not in contact add nothing, forget their history
-    /// and leave a zero spill slot. History is advanced by `dt_hist` in `hist` (the block's rows,
-    /// `stride` values per pair). Returns the lowest pair index whose overlap exceeds `lim`
-    /// times the smaller radius (`u32::MAX` for none).
+    /// partner) where the partner is not. Pairs not in contact add nothing, lose their history
+    /// slot and leave a zero spill slot.
+    ///
+    /// History (core/src/hist.rs): `hist` is the block's region of `cap` slots (`stride` values
+    /// each), `bits` the block's touch bits. The old slots (`cur.r..cur.e`) are read in pair
+    /// order and the contacts' new history written from `cur.w` on, advanced by `dt_hist`.
+    /// Where a new contact would overwrite a slot not read yet, the unread slots move to the end
+    /// of the region; where there is no room for that, the block stops before the contact
+    /// (`cur.stopped`, the row's sums stored) and resumes from `cur` once its region has grown.
+    /// `cur.bad` is the lowest pair index whose overlap exceeds `lim` times the smaller radius
+    /// (`u32::MAX` for none).
     ///
     /// The pairs are taken row by row (one owner particle at a time, one contact at a time):
     /// the owner's data is loaded once per row and its force and torque are summed in
@@ -637,32 +645,42 @@ pub(crate) mod pairs {
         k0: usize,
         k1: usize,
         out: BlockOut,
-        hist: &mut [f64],
+        (hist, bits, cap): (&mut [f64], &mut [u64], usize),
+        cur: &mut Cursor,
         stride: usize,
         dt_hist: f64,
         lim: f64,
-    ) -> u32 {
+    ) {
         let hl = model.history_len();
         let ro = model.rolling_offset();
         let tang = model.tangential == Tangential::History;
         let epsd = model.rolling == Rolling::ElasticPlastic;
-        let mut bad = u32::MAX;
         let np = p.pos.len();
+        let (p0, nb) = (out.p0, out.force.len());
+        let (force, torque, spill) = (out.force, out.torque, out.spill);
+        if cur.fresh {
+            spill.fill(Spill::default());
+            cur.fresh = false;
+        }
+        let mut bad = cur.bad;
         if np == 0 || k1 <= k0 {
-            return bad;
+            *cur = Cursor {
+                k: k1 as u32,
+                row: nb as u32,
+                bad,
+                ..*cur
+            };
+            return;
         }
         let last = np - 1;
         let (pos, vel, omega) = (p.pos, &p.vel[..np], &p.omega[..np]);
         let (radius, mass, material) = (&p.radius[..np], &p.mass[..np], &p.material[..np]);
-        let (p0, nb) = (out.p0, out.force.len());
-        let (force, torque, spill) = (out.force, out.torque, out.spill);
-        let nk = k1 - k0;
-        let hist = &mut hist[..nk * stride];
         let uniform = p.materials.len() == 1;
         let c0 = *p.materials.coeffs(0, 0);
-        spill.fill(Spill::default());
-        let mut next_slot = 0usize;
-        for li in 0..nb {
+        let kstart = cur.k as usize;
+        let (mut w, mut r, mut e) = (cur.w as usize, cur.r as usize, cur.e as usize);
+        let mut next_slot = cur.slot as usize;
+        for li in cur.row as usize..nb {
             let i = p0 + li;
             let (r0, r1) = (p.pair_start[i] as usize, p.pair_start[i + 1] as usize);
             if r1 <= r0 {
@@ -672,8 +690,9 @@ pub(crate) mod pairs {
             let (xi, ri, mi) = (pos[i], radius[i], mass[i]);
             let (vi, wi) = (vel[i], omega[i]);
             let (mut fi, mut ti) = (force[li], torque[li]);
-            for k in r0.max(k0)..r1.min(k1) {
-                let l = k - k0;
+            for k in r0.max(k0).max(kstart)..r1.min(k1) {
+                let rel = k - k0;
+                let old = bit(bits, rel);
                 let j = (p.pair_j[k] as usize).min(last);
                 let lj = j.wrapping_sub(p0);
                 let ext = lj >= nb;
@@ -682,14 +701,38 @@ pub(crate) mod pairs {
                 let d = pos[j] - xi;
                 let rj = radius[j];
                 let sum = ri + rj;
-                let h = &mut hist[l * stride..l * stride + hl];
                 let touch = d.norm2() < sum * sum;
+                let word = &mut bits[rel / 64];
                 if !touch {
-                    for x in h.iter_mut() {
-                        *x = 0.0;
-                    }
+                    r += old as usize;
+                    *word &= !(1u64 << (rel % 64));
                     continue;
                 }
+                if !old && ((w == r && r < e) || w >= cap) {
+                    // A new contact whose slot would overwrite an unread one (or lie beyond
+                    // the region): move the unread slots to the end of the region, or stop.
+                    if w < cap && e < cap {
+                        let u = e - r;
+                        hist.copy_within(r * stride..e * stride, (cap - u) * stride);
+                        (r, e) = (cap - u, cap);
+                    } else {
+                        force[li] = fi;
+                        torque[li] = ti;
+                        *cur = Cursor {
+                            k: k as u32,
+                            row: li as u32,
+                            w: w as u32,
+                            r: r as u32,
+                            e: e as u32,
+                            slot: sl as u32,
+                            bad,
+                            stopped: true,
+                            fresh: false,
+                        };
+                        return;
+                    }
+                }
+                *word |= 1u64 << (rel % 64);
                 let c = if uniform {
                     &c0
                 } else {
@@ -697,11 +740,15 @@ pub(crate) mod pairs {
                 };
                 let mut ht = [0.0; 3];
                 let mut hr = [0.0; 3];
-                if tang {
-                    ht = [h[0], h[1], h[2]];
-                }
-                if epsd {
-                    hr = [h[ro], h[ro + 1], h[ro + 2]];
+                if old {
+                    let h = &hist[r * stride..r * stride + hl];
+                    if tang {
+                        ht = [h[0], h[1], h[2]];
+                    }
+                    if epsd {
+                        hr = [h[ro], h[ro + 1], h[ro + 2]];
+                    }
+                    r += 1;
                 }
                 let (f, tii, tj, b) = contact1(
                     model,
@@ -717,6 +764,7 @@ pub(crate) mod pairs {
                 if b {
                     bad = bad.min(k as u32);
                 }
+                let h = &mut hist[w * stride..w * stride + hl];
                 if tang {
                     h[0] = ht[0];
                     h[1] = ht[1];
@@ -727,6 +775,7 @@ pub(crate) mod pairs {
                     h[ro + 1] = hr[1];
                     h[ro + 2] = hr[2];
                 }
+                w += 1;
                 fi += f;
                 ti += tii;
                 if ext {
@@ -746,6 +795,16 @@ pub(crate) mod pairs {
             force[li] = fi;
             torque[li] = ti;
         }
-        bad
+        *cur = Cursor {
+            k: k1 as u32,
+            row: nb as u32,
+            w: w as u32,
+            r: r as u32,
+            e: e as u32,
+            slot: next_slot as u32,
+            bad,
+            stopped: false,
+            fresh: false,
+        };
     }
 }

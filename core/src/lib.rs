@@ -25,6 +25,7 @@ pub mod contact;
 pub mod error;
 pub mod fluid;
 pub mod hash;
+mod hist;
 pub mod insert;
 pub mod material;
 pub mod math;

@@ -118,18 +118,18 @@ impl World {
         let stride = self.stride as usize;
         let hl = model.history_len();
         let mut sum = 0.0;
-        for (i, k) in self.lists.pairs() {
+        let mut owners = self.lists.pairs();
+        self.lists.for_each_hist(|k, h| {
+            let i = match owners.next() {
+                Some((i, kk)) if kk == k => i,
+                _ => return,
+            };
             let j = self.lists.pair_j[k] as usize;
             if let Some((g, _, _)) = self.pair_geom(i, j) {
                 let c = self.materials.coeffs(self.material[i], self.material[j]);
-                sum += elastic_energy(
-                    model,
-                    c,
-                    &g,
-                    &self.lists.pair_hist[k * stride..k * stride + hl],
-                );
+                sum += elastic_energy(model, c, &g, &h[..hl]);
             }
-        }
+        });
         let t = self.time();
         for k in 0..self.lists.wall_p.len() {
             let p = self.lists.wall_p[k] as usize;
@@ -168,6 +168,10 @@ impl World {
                 self.v(&l.pair_start);
                 self.v(&l.pair_j);
                 self.v(&l.pair_hist);
+                self.v(&l.touch);
+                self.v(&l.blk_hist);
+                self.v(&l.blk_used);
+                self.v(&l.blk_word);
                 self.v(&l.wall_start);
                 self.v(&l.wall_p);
                 self.v(&l.wall_w);
@@ -197,6 +201,7 @@ impl World {
         a.v(&s.carry_bits);
         a.v(&s.spill);
         a.v(&s.spill_start);
+        a.v(&s.blk_cur);
         a.v(&s.wall_out);
         a.v(&s.srev_start);
         a.v(&s.srev_slot);
@@ -275,9 +280,12 @@ impl World {
             h.u32(i as u32);
             h.u32(l.pair_j[k]);
         }
-        for &x in &l.pair_hist {
-            h.f64(x);
-        }
+        // Every pair's history, zeros where it has no slot (the expanded form).
+        l.for_each_hist(|_, hist| {
+            for &x in hist {
+                h.f64(x);
+            }
+        });
         h.u64(l.wall_p.len() as u64);
         for k in 0..l.wall_p.len() {
             h.u32(l.wall_p[k]);
@@ -521,6 +529,13 @@ impl World {
         reserve(&mut l.wall_start, np + 1);
         reserve(&mut l.pair_j, cap.pairs as usize);
         reserve(&mut l.pair_hist, cap.pairs as usize * stride);
+        // The checkpoint holds every pair's history: a slot for each non-zero one.
+        l.compact_expanded(stride);
+        let nb = crate::hist::block_capacity(&cap);
+        reserve(&mut l.touch, crate::hist::word_capacity(&cap));
+        reserve(&mut l.blk_hist, nb + 1);
+        reserve(&mut l.blk_used, nb);
+        reserve(&mut l.blk_word, nb + 1);
         reserve(&mut l.wall_p, cap.wall_contacts as usize);
         reserve(&mut l.wall_w, cap.wall_contacts as usize);
         reserve(&mut l.wall_hist, cap.wall_contacts as usize * stride);

@@ -3,6 +3,7 @@
 
 use crate::contact::{contact_force, Cohesion, ContactModel, Geom, Rolling};
 use crate::error::{positive, CapacityKind, Error, Result};
+use crate::hist::Cursor;
 use crate::material::{Material, MaterialTable, PairProps};
 use crate::math;
 use crate::par;
@@ -281,15 +282,34 @@ impl Grid {
 /// Verlet-list storage (compressed rows by owner particle). A rebuild builds the new indices in
 /// a second one (which holds no pair history) while reading the old, then carries the pair
 /// history in place ([`carry_in_place`]) and swaps the indices.
+///
+/// Pair history is kept only for the pairs that have a slot (core/src/hist.rs): one bit per
+/// pair (`touch`), and per particle block ([`par::PARTICLE_CHUNK`]) a region of `pair_hist`
+/// whose first `blk_used` slots hold the block's slotted pairs in pair order. A pair without a
+/// slot has zero history. Checkpoints hold the expanded form (`stride` values for every pair).
 #[derive(Debug, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(into = "crate::hist::ListsRepr", from = "crate::hist::ListsRepr")
+)]
 pub(crate) struct Lists {
     /// Row starts of owner particles, len n + 1.
     pub(crate) pair_start: Vec<u32>,
     /// Partner of each pair (its owner is the row: [`Lists::owner`]).
     pub(crate) pair_j: Vec<u32>,
-    /// `stride` values per pair.
+    /// `stride` values per slot, the blocks' regions one after the other.
     pub(crate) pair_hist: Vec<f64>,
+    /// One bit per pair: it has a history slot. Each block's bits start a new word.
+    pub(crate) touch: Vec<u64>,
+    /// First slot of each block's region (blocks + 1 entries).
+    pub(crate) blk_hist: Vec<u32>,
+    /// Slots in use at the front of each block's region (blocks entries).
+    pub(crate) blk_used: Vec<u32>,
+    /// First word of each block's bits in `touch` (blocks + 1 entries).
+    pub(crate) blk_word: Vec<u32>,
+    /// History values per slot (the world's stride; 0 in the back buffer).
+    pub(crate) stride: u32,
     pub(crate) wall_start: Vec<u32>,
     pub(crate) wall_p: Vec<u32>,
     pub(crate) wall_w: Vec<u32>,
@@ -301,6 +321,7 @@ impl Lists {
     /// no pair history: the main list's is permuted in place at a rebuild).
     fn with_capacity(c: &Capacity, stride: usize, pair_history: bool) -> Lists {
         let n = c.particles as usize + 1;
+        let nb = crate::hist::block_capacity(c);
         Lists {
             pair_start: Vec::with_capacity(n),
             pair_j: Vec::with_capacity(c.pairs as usize),
@@ -309,6 +330,11 @@ impl Lists {
             } else {
                 0
             }),
+            touch: Vec::with_capacity(crate::hist::word_capacity(c)),
+            blk_hist: Vec::with_capacity(nb + 1),
+            blk_used: Vec::with_capacity(nb),
+            blk_word: Vec::with_capacity(nb + 1),
+            stride: stride as u32,
             wall_start: Vec::with_capacity(n),
             wall_p: Vec::with_capacity(c.wall_contacts as usize),
             wall_w: Vec::with_capacity(c.wall_contacts as usize),
@@ -332,6 +358,10 @@ impl Lists {
         self.pair_start.clear();
         self.pair_j.clear();
         self.pair_hist.clear();
+        self.touch.clear();
+        self.blk_hist.clear();
+        self.blk_used.clear();
+        self.blk_word.clear();
         self.wall_start.clear();
         self.wall_p.clear();
         self.wall_w.clear();
@@ -351,6 +381,10 @@ pub(crate) struct Scratch {
     pub(crate) spill: Vec<Spill>,
     /// First spill slot of each particle block (blocks + 1 entries).
     pub(crate) spill_start: Vec<u32>,
+    /// Each block's history cursor in the pair pass (core/src/hist.rs).
+    pub(crate) blk_cur: Vec<Cursor>,
+    /// Pair passes in which a block's history region was too small (then laid out again).
+    pub(crate) hist_repacks: u64,
     pub(crate) wall_out: Vec<WallOut>,
     /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
     /// `srev_slot`, in increasing slot order). During a rebuild (which makes them again at
@@ -452,6 +486,11 @@ impl Clone for Lists {
             pair_start: cap_clone(&self.pair_start),
             pair_j: cap_clone(&self.pair_j),
             pair_hist: cap_clone(&self.pair_hist),
+            touch: cap_clone(&self.touch),
+            blk_hist: cap_clone(&self.blk_hist),
+            blk_used: cap_clone(&self.blk_used),
+            blk_word: cap_clone(&self.blk_word),
+            stride: self.stride,
             wall_start: cap_clone(&self.wall_start),
             wall_p: cap_clone(&self.wall_p),
             wall_w: cap_clone(&self.wall_w),
@@ -467,6 +506,8 @@ impl Clone for Scratch {
             carry_bits: cap_clone(&self.carry_bits),
             spill: cap_clone(&self.spill),
             spill_start: cap_clone(&self.spill_start),
+            blk_cur: cap_clone(&self.blk_cur),
+            hist_repacks: self.hist_repacks,
             wall_out: cap_clone(&self.wall_out),
             srev_start: cap_clone(&self.srev_start),
             srev_slot: cap_clone(&self.srev_slot),
@@ -619,9 +660,11 @@ fn stage1_join(a: Stage1, b: Stage1) -> Stage1 {
 }
 
 /// What one block of the pair pass writes: particles from `p0` (forces, torques), their pair
-/// rows' history and their spill slots.
+/// rows' history region and touch bits, their spill slots and their blocks' cursors.
 struct PairPart<'a> {
     p0: usize,
+    /// First block.
+    b0: usize,
     /// First spill slot (absolute).
     s0: usize,
     /// First wall entry (absolute).
@@ -629,49 +672,60 @@ struct PairPart<'a> {
     force: &'a mut [V3],
     torque: &'a mut [V3],
     hist: &'a mut [f64],
+    bits: &'a mut [u64],
+    cur: &'a mut [Cursor],
     spill: &'a mut [Spill],
     whist: &'a mut [f64],
     wout: &'a mut [WallOut],
 }
 
-/// Cut a [`PairPart`] before particle `at_p` (absolute index), whose block's first spill slot
-/// is `at_slot` (absolute).
+/// Cut a [`PairPart`] before block `at_b`, whose first spill slot is `at_slot` (absolute).
 fn pp_split<'a>(
     p: PairPart<'a>,
-    at_p: usize,
+    at_b: usize,
     lists: &Lists,
     at_slot: usize,
     stride: usize,
 ) -> (PairPart<'a>, PairPart<'a>) {
+    let at_p = at_b * par::PARTICLE_CHUNK;
     let at = at_p - p.p0;
-    let k_at = (lists.pair_start[at_p] - lists.pair_start[p.p0]) as usize;
+    let h_at = (lists.blk_hist[at_b] - lists.blk_hist[p.b0]) as usize;
+    let b_at = (lists.blk_word[at_b] - lists.blk_word[p.b0]) as usize;
     let s_at = at_slot - p.s0;
     let w_at = lists.wall_start[at_p] as usize - p.w0;
     let (f0, f1) = p.force.split_at_mut(at);
     let (t0, t1) = p.torque.split_at_mut(at);
-    let (h0, h1) = p.hist.split_at_mut(k_at * stride);
+    let (h0, h1) = p.hist.split_at_mut(h_at * stride);
+    let (bi0, bi1) = p.bits.split_at_mut(b_at);
+    let (c0, c1) = p.cur.split_at_mut(at_b - p.b0);
     let (s0, s1) = p.spill.split_at_mut(s_at);
     let (wh0, wh1) = p.whist.split_at_mut(w_at * stride);
     let (wo0, wo1) = p.wout.split_at_mut(w_at);
     (
         PairPart {
             p0: p.p0,
+            b0: p.b0,
             s0: p.s0,
             w0: p.w0,
             force: f0,
             torque: t0,
             hist: h0,
+            bits: bi0,
+            cur: c0,
             spill: s0,
             whist: wh0,
             wout: wo0,
         },
         PairPart {
             p0: at_p,
+            b0: at_b,
             s0: at_slot,
             w0: p.w0 + w_at,
             force: f1,
             torque: t1,
             hist: h1,
+            bits: bi1,
+            cur: c1,
             spill: s1,
             whist: wh1,
             wout: wo1,
@@ -684,7 +738,7 @@ fn pp_split<'a>(
 const CARRY_NEG: u32 = 1 << 31;
 
 /// The most history values a sphere contact keeps (tangential 3 + rolling 3).
-const MAX_STRIDE: usize = 6;
+pub(crate) const MAX_STRIDE: usize = 6;
 
 /// Permute pair history in place: afterwards entry `k` (of `src.len()` entries, `stride` values
 /// each) holds the old entry `(src[k] & !CARRY_NEG) - 1` (negated with [`CARRY_NEG`]), or zeros
@@ -1071,6 +1125,8 @@ impl World {
             scratch: Scratch::default(),
         };
         w.lists.pair_start.push(0);
+        w.lists.blk_hist.push(0);
+        w.lists.blk_word.push(0);
         w.lists.wall_start.push(0);
         w.alloc_scratch();
         Ok(w)
@@ -1082,9 +1138,12 @@ impl World {
         let ncells = (self.grid.nx * self.grid.ny * self.grid.nz) as usize;
         let s = &mut self.scratch;
         s.back = Lists::with_capacity(&c, self.stride as usize, false);
-        s.carry_bits = Vec::with_capacity((c.pairs as usize).div_ceil(32) + 1);
+        s.carry_bits = Vec::with_capacity(
+            ((c.pairs as usize).div_ceil(32) + 1).max(crate::hist::word_capacity(&c)),
+        );
         s.spill = Vec::with_capacity(c.pairs as usize);
         s.spill_start = Vec::with_capacity(n.div_ceil(par::PARTICLE_CHUNK) + 2);
+        s.blk_cur = Vec::with_capacity(crate::hist::block_capacity(&c));
         s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
         s.srev_start = Vec::with_capacity(n + 2);
         s.srev_slot = Vec::with_capacity(c.pairs as usize);
@@ -1366,6 +1425,12 @@ impl World {
         self.stats
     }
     /// Particles removed at outlets so far (exact count).
+    /// Pair passes in which a particle block had more new contacts than its history region
+    /// had room for, so that the regions were laid out again (core/src/hist.rs). Neither the
+    /// bits nor the forces depend on it; it is a measure of the regions' slack.
+    pub fn history_repacks(&self) -> u64 {
+        self.scratch.hist_repacks
+    }
     pub fn removed_total(&self) -> u64 {
         self.removed_total
     }
@@ -1880,6 +1945,9 @@ impl World {
         s.cell_start.truncate(ncells + 1);
         // Build new lists into the back buffers, in new index space.
         let old = &self.lists;
+        // The old slots' ranks (for `Lists::slot_of`), in the history carry's scratch.
+        old.rank_prefix(&mut s.carry_bits);
+        let prefix = &s.carry_bits;
         let back = &mut s.back;
         back.clear();
         let carry = &mut s.srev_slot;
@@ -1925,22 +1993,27 @@ impl World {
                             continue;
                         }
                         back.pair_j.push(q as u32);
-                        // Where the history comes from: the same orientation in io's old row,
-                        // or reversed in jo's (copied in place after the build succeeds).
+                        // Where the history comes from: the slot of the same orientation in
+                        // io's old row, or of the reversed one in jo's (0: none; copied in
+                        // place after the build succeeds).
                         let mut src = 0u32;
+                        let mut found = false;
                         let (a, b) = (old.pair_start[io] as usize, old.pair_start[io + 1] as usize);
                         for k in a..b {
                             if old.pair_j[k] as usize == jo {
-                                src = k as u32 + 1;
+                                src = old.slot_of(k, io, prefix).map_or(0, |x| x + 1);
+                                found = true;
                                 break;
                             }
                         }
-                        if src == 0 {
+                        if !found {
                             let (a, b) =
                                 (old.pair_start[jo] as usize, old.pair_start[jo + 1] as usize);
                             for k in a..b {
                                 if old.pair_j[k] as usize == io {
-                                    src = (k as u32 + 1) | CARRY_NEG;
+                                    src = old
+                                        .slot_of(k, jo, prefix)
+                                        .map_or(0, |x| (x + 1) | CARRY_NEG);
                                     break;
                                 }
                             }
@@ -2092,13 +2165,52 @@ impl World {
         self.pos0.extend_from_slice(&self.pos);
         self.wall_off0.clear();
         self.wall_off0.extend_from_slice(&s.wall_offset);
-        // Pair history: permuted in place from the old entries to the new ones.
-        carry_in_place(
-            &mut self.lists.pair_hist,
-            &s.srev_slot,
-            &mut s.carry_bits,
-            stride,
-        );
+        // Pair history: the new regions (core/src/hist.rs), each sized for the slots it
+        // carries plus slack; then the slots moved in place from the old ones.
+        {
+            let back = &mut s.back;
+            let carry = &mut s.srev_slot;
+            let np_new = back.pair_start.len() - 1;
+            back.touch.clear();
+            back.blk_hist.clear();
+            back.blk_used.clear();
+            back.blk_word.clear();
+            // Sources per new slot, written over the sources per new pair: a slot never lies
+            // after its pair (a region is at most one slot per pair), so front to back.
+            let mut at = 0usize;
+            for b in 0..np_new.div_ceil(par::PARTICLE_CHUNK) {
+                let (k0, k1) = back.block_pairs(b);
+                back.blk_hist.push(at as u32);
+                back.blk_word.push(back.touch.len() as u32);
+                let w0 = back.touch.len();
+                back.touch.resize(w0 + (k1 - k0).div_ceil(64), 0);
+                let first = at;
+                for k in k0..k1 {
+                    let src = carry[k];
+                    if src != 0 {
+                        carry[at] = src;
+                        back.touch[w0 + (k - k0) / 64] |= 1 << ((k - k0) % 64);
+                        at += 1;
+                    }
+                }
+                let used = (at - first) as u32;
+                back.blk_used.push(used);
+                let end = first + crate::hist::region_size((k1 - k0) as u32, used) as usize;
+                for c in &mut carry[at..end] {
+                    *c = 0;
+                }
+                at = end;
+            }
+            back.blk_hist.push(at as u32);
+            back.blk_word.push(back.touch.len() as u32);
+            carry.truncate(at);
+            carry_in_place(&mut self.lists.pair_hist, carry, &mut s.carry_bits, stride);
+            let l = &mut self.lists;
+            core::mem::swap(&mut l.touch, &mut back.touch);
+            core::mem::swap(&mut l.blk_hist, &mut back.blk_hist);
+            core::mem::swap(&mut l.blk_used, &mut back.blk_used);
+            core::mem::swap(&mut l.blk_word, &mut back.blk_word);
+        }
         core::mem::swap(&mut self.lists.pair_start, &mut s.back.pair_start);
         core::mem::swap(&mut self.lists.pair_j, &mut s.back.pair_j);
         core::mem::swap(&mut self.lists.wall_start, &mut s.back.wall_start);
@@ -2258,16 +2370,92 @@ impl World {
     /// excessive (then nothing is fused, so a failing step leaves the state it documents).
     /// Returns the first pair entry and the first wall entry (lowest index, `u32::MAX` for
     /// none) whose overlap exceeds `max_overlap_fraction` of the smaller radius.
+    /// What the pair kernel reads.
+    fn pair_inputs(&self) -> crate::contact::pairs::PairInputs<'_> {
+        crate::contact::pairs::PairInputs {
+            pair_start: &self.lists.pair_start,
+            pair_j: &self.lists.pair_j,
+            pos: &self.pos,
+            vel: &self.vel,
+            omega: &self.omega,
+            radius: &self.radius,
+            mass: &self.mass,
+            material: &self.material,
+            materials: &self.materials,
+        }
+    }
+
+    /// The wall contacts of the particles `p0..p0 + nb` (one block), in list order: their
+    /// forces and torques added to `force`/`torque` (the block's), history advanced in `whist`
+    /// and each contact's output in `wout` (the block's wall entries, the first being `w0`).
+    /// Returns the first wall entry whose overlap exceeds the limit (`u32::MAX`: none).
+    fn block_walls(
+        &self,
+        p0: usize,
+        nb: usize,
+        (force, torque): (&mut [V3], &mut [V3]),
+        (whist, wout, w0): (&mut [f64], &mut [WallOut], usize),
+        dt_hist: f64,
+    ) -> u32 {
+        let model = &self.cfg.contact;
+        let lim = self.cfg.timestep.max_overlap_fraction;
+        let stride = self.stride as usize;
+        let hl = model.history_len();
+        let (lists, s) = (&self.lists, &self.scratch);
+        let mut bad_wall = u32::MAX;
+        for l in 0..nb {
+            let i = p0 + l;
+            let (wa, wb) = (
+                lists.wall_start[i] as usize,
+                lists.wall_start[i + 1] as usize,
+            );
+            for k in wa..wb {
+                let lk = k - w0;
+                let w = lists.wall_w[k] as usize;
+                let h = &mut whist[lk * stride..lk * stride + hl];
+                let off = s.wall_offset[w];
+                let o = match self.wall_geom(i, w, off) {
+                    None => {
+                        for x in h.iter_mut() {
+                            *x = 0.0;
+                        }
+                        WallOut::default()
+                    }
+                    Some((gm, a)) => {
+                        if gm.delta > lim * self.radius[i] && bad_wall == u32::MAX {
+                            bad_wall = k as u32;
+                        }
+                        let nn = gm.n;
+                        let (vi, wi) = (self.vel[i], self.omega[i]);
+                        let vp = vi + wi.cross(nn * a);
+                        let vw = s.wall_velocity[w];
+                        let c = self
+                            .materials
+                            .coeffs(self.material[i], self.walls[w].material);
+                        let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
+                        WallOut {
+                            f: o.force,
+                            t: nn.cross(o.force) * a + o.roll,
+                        }
+                    }
+                };
+                force[l] += o.f;
+                torque[l] += o.t;
+                wout[lk] = o;
+            }
+        }
+        bad_wall
+    }
+
     fn compute_forces(
         &mut self,
         dt_hist: f64,
         kick: Option<f64>,
         fuse: bool,
     ) -> ((u32, u32), Option<Stage1>) {
-        use crate::contact::pairs::{self, PairInputs};
+        use crate::contact::pairs;
         let t0 = self.tic();
         let stride = self.stride as usize;
-        let hl = self.cfg.contact.history_len();
         let model = self.cfg.contact;
         let lim = self.cfg.timestep.max_overlap_fraction;
         let n = self.len();
@@ -2282,40 +2470,38 @@ impl World {
         let mut force = core::mem::take(&mut self.force);
         let mut torque = core::mem::take(&mut self.torque);
         let mut hist = core::mem::take(&mut self.lists.pair_hist);
+        let mut bits = core::mem::take(&mut self.lists.touch);
+        let mut cur = core::mem::take(&mut self.scratch.blk_cur);
         let mut spill = core::mem::take(&mut self.scratch.spill);
         let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
         let mut whist = core::mem::take(&mut self.lists.wall_hist);
-        let bad = {
+        let nblocks = n.div_ceil(pc);
+        cur.clear();
+        cur.resize(nblocks, Cursor::default());
+        let mut bad_wall = {
             let this = &*self;
             let lists = &this.lists;
             let s = &this.scratch;
-            let inp = PairInputs {
-                pair_start: &lists.pair_start,
-                pair_j: &lists.pair_j,
-                pos: &this.pos,
-                vel: &this.vel,
-                omega: &this.omega,
-                radius: &this.radius,
-                mass: &this.mass,
-                material: &this.material,
-                materials: &this.materials,
-            };
+            let inp = this.pair_inputs();
             let inp = &inp;
             let model = &model;
             let part = PairPart {
                 p0: 0,
+                b0: 0,
                 s0: 0,
                 w0: 0,
                 force: &mut force,
                 torque: &mut torque,
                 hist: &mut hist,
+                bits: &mut bits,
+                cur: &mut cur,
                 spill: &mut spill,
                 whist: &mut whist,
                 wout: &mut wall_out,
             };
             let split =
-                |p, mid: usize| pp_split(p, mid * pc, lists, s.spill_start[mid] as usize, stride);
-            let body = |_c: usize, p: PairPart| -> (u32, u32) {
+                |p, mid: usize| pp_split(p, mid, lists, s.spill_start[mid] as usize, stride);
+            let body = |c: usize, p: PairPart| -> u32 {
                 let p0 = p.p0;
                 let nb = p.force.len();
                 for l in 0..nb {
@@ -2329,78 +2515,117 @@ impl World {
                     p.force[l] = f;
                     p.torque[l] = t;
                 }
-                let bad_pair = pairs::pair_block(
-                    model,
-                    inp,
+                let (k0, k1) = (
                     lists.pair_start[p0] as usize,
                     lists.pair_start[p0 + nb] as usize,
+                );
+                let cap = (lists.blk_hist[c + 1] - lists.blk_hist[c]) as usize;
+                let cur = &mut p.cur[0];
+                *cur = Cursor::start(k0, lists.blk_used[c]);
+                pairs::pair_block(
+                    model,
+                    inp,
+                    k0,
+                    k1,
                     pairs::BlockOut {
                         p0,
                         force: p.force,
                         torque: p.torque,
                         spill: p.spill,
                     },
-                    p.hist,
+                    (p.hist, p.bits, cap),
+                    cur,
                     stride,
                     dt_hist,
                     lim,
                 );
-                // Walls of the block's particles.
-                let mut bad_wall = u32::MAX;
-                for l in 0..nb {
-                    let i = p0 + l;
-                    let (wa, wb) = (
-                        lists.wall_start[i] as usize,
-                        lists.wall_start[i + 1] as usize,
-                    );
-                    for k in wa..wb {
-                        let lk = k - p.w0;
-                        let w = lists.wall_w[k] as usize;
-                        let h = &mut p.whist[lk * stride..lk * stride + hl];
-                        let off = s.wall_offset[w];
-                        let o = match this.wall_geom(i, w, off) {
-                            None => {
-                                for x in h.iter_mut() {
-                                    *x = 0.0;
-                                }
-                                WallOut::default()
-                            }
-                            Some((gm, a)) => {
-                                if gm.delta > lim * this.radius[i] && bad_wall == u32::MAX {
-                                    bad_wall = k as u32;
-                                }
-                                let nn = gm.n;
-                                let (vi, wi) = (this.vel[i], this.omega[i]);
-                                let vp = vi + wi.cross(nn * a);
-                                let vw = s.wall_velocity[w];
-                                let c = this
-                                    .materials
-                                    .coeffs(this.material[i], this.walls[w].material);
-                                let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
-                                WallOut {
-                                    f: o.force,
-                                    t: nn.cross(o.force) * a + o.roll,
-                                }
-                            }
-                        };
-                        p.force[l] += o.f;
-                        p.torque[l] += o.t;
-                        p.wout[lk] = o;
-                    }
+                if cur.stopped {
+                    // Resumed after the pass (below), walls and all.
+                    return u32::MAX;
                 }
-                (bad_pair, bad_wall)
+                this.block_walls(
+                    p0,
+                    nb,
+                    (p.force, p.torque),
+                    (p.whist, p.wout, p.w0),
+                    dt_hist,
+                )
             };
-            let min2 = |a: (u32, u32), b: (u32, u32)| (a.0.min(b.0), a.1.min(b.1));
-            par::split_reduce(
-                n.div_ceil(pc),
-                part,
-                (u32::MAX, u32::MAX),
-                &split,
-                &body,
-                &min2,
-            )
+            par::split_reduce(nblocks, part, u32::MAX, &split, &body, &|a: u32, b: u32| {
+                a.min(b)
+            })
         };
+        if cur.iter().any(|c| c.stopped) {
+            // Regions too small for the contacts that formed: lay them out again and resume the
+            // stopped blocks where they stopped, in block order (core/src/hist.rs).
+            crate::hist::repack(&mut self.lists, &mut hist, &mut cur);
+            self.scratch.hist_repacks += 1;
+            let this = &*self;
+            let lists = &this.lists;
+            let s = &this.scratch;
+            let inp = this.pair_inputs();
+            for (b, cb) in cur.iter_mut().enumerate() {
+                if !cb.stopped {
+                    continue;
+                }
+                let p0 = b * pc;
+                let nb = pc.min(n - p0);
+                let (k0, k1) = (
+                    lists.pair_start[p0] as usize,
+                    lists.pair_start[p0 + nb] as usize,
+                );
+                let (h0, h1) = (lists.blk_hist[b] as usize, lists.blk_hist[b + 1] as usize);
+                let (u0, u1) = (lists.blk_word[b] as usize, lists.blk_word[b + 1] as usize);
+                let (s0, s1) = (s.spill_start[b] as usize, s.spill_start[b + 1] as usize);
+                pairs::pair_block(
+                    &model,
+                    &inp,
+                    k0,
+                    k1,
+                    pairs::BlockOut {
+                        p0,
+                        force: &mut force[p0..p0 + nb],
+                        torque: &mut torque[p0..p0 + nb],
+                        spill: &mut spill[s0..s1],
+                    },
+                    (
+                        &mut hist[h0 * stride..h1 * stride],
+                        &mut bits[u0..u1],
+                        h1 - h0,
+                    ),
+                    cb,
+                    stride,
+                    dt_hist,
+                    lim,
+                );
+                debug_assert!(!cb.stopped, "a block with a slot per pair stopped");
+                let (w0, w1) = (
+                    lists.wall_start[p0] as usize,
+                    lists.wall_start[p0 + nb] as usize,
+                );
+                let bw = this.block_walls(
+                    p0,
+                    nb,
+                    (&mut force[p0..p0 + nb], &mut torque[p0..p0 + nb]),
+                    (
+                        &mut whist[w0 * stride..w1 * stride],
+                        &mut wall_out[w0..w1],
+                        w0,
+                    ),
+                    dt_hist,
+                );
+                bad_wall = bad_wall.min(bw);
+            }
+        }
+        let mut bad_pair = u32::MAX;
+        for (b, c) in cur.iter().enumerate() {
+            bad_pair = bad_pair.min(c.bad);
+            self.lists.blk_used[b] = c.w;
+        }
+        let bad = (bad_pair, bad_wall);
         self.lists.pair_hist = hist;
+        self.lists.touch = bits;
+        self.scratch.blk_cur = cur;
         self.scratch.spill = spill;
         self.lists.wall_hist = whist;
         self.scratch.wall_out = wall_out;
