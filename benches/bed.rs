@@ -617,6 +617,7 @@ fn main() -> Res<()> {
         for _ in 0..repeat {
             let mut w = base.clone();
             let builds0 = w.stats().list_builds;
+            let repacks0 = w.history_repacks();
             let c0 = cpu_seconds();
             let (wall_s, r) = with_threads(t, || {
                 let t0 = Instant::now();
@@ -634,7 +635,7 @@ fn main() -> Res<()> {
                 "tsubu scene={name} N={} threads={t} steps={steps} wall_s={wall_s:.3} \
                  cpu_s={cpu_s:.2} particle_steps_per_s={:.4e} ns_per_particle_step={:.1} \
                  contacts_per_particle={:.3} list_pairs_per_particle={:.3} list_builds={} \
-                 mem_reserved_B_per_particle={:.0} mem_in_use_B_per_particle={:.0} \
+                 history_repacks={} mem_reserved_B_per_particle={:.0} mem_in_use_B_per_particle={:.0} \
                  peak_rss_B_per_particle={:.0} hash={hash:016x}",
                 w.len(),
                 np * steps as f64 / wall_s,
@@ -642,6 +643,7 @@ fn main() -> Res<()> {
                 contacts_per_particle(&w),
                 lp as f64 / np,
                 w.stats().list_builds - builds0,
+                w.history_repacks() - repacks0,
                 mem_res as f64 / np,
                 mem_used as f64 / np,
                 peak_rss() / np,

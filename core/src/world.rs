@@ -198,12 +198,6 @@ pub(crate) struct Spill {
     pub(crate) t: V3,
 }
 
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct WallOut {
-    pub(crate) f: V3,
-    pub(crate) t: V3,
-}
-
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub(crate) struct Grid {
@@ -385,7 +379,8 @@ pub(crate) struct Scratch {
     pub(crate) blk_cur: Vec<Cursor>,
     /// Pair passes in which a block's history region was too small (then laid out again).
     pub(crate) hist_repacks: u64,
-    pub(crate) wall_out: Vec<WallOut>,
+    /// Each wall contact's force on its particle (the walls' reactions are summed from them).
+    pub(crate) wall_out: Vec<V3>,
     /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
     /// `srev_slot`, in increasing slot order). During a rebuild (which makes them again at
     /// its end) they are its scratch: see `World::rebuild_lists`.
@@ -676,7 +671,7 @@ struct PairPart<'a> {
     cur: &'a mut [Cursor],
     spill: &'a mut [Spill],
     whist: &'a mut [f64],
-    wout: &'a mut [WallOut],
+    wout: &'a mut [V3],
 }
 
 /// Cut a [`PairPart`] before block `at_b`, whose first spill slot is `at_slot` (absolute).
@@ -2278,8 +2273,7 @@ impl World {
         s.spill.clear();
         s.spill.resize(slots as usize, Spill::default());
         s.wall_out.clear();
-        s.wall_out
-            .resize(self.lists.wall_p.len(), WallOut::default());
+        s.wall_out.resize(self.lists.wall_p.len(), V3::ZERO);
     }
 
     // ----------------------------------------------------------------------------------------
@@ -2394,7 +2388,7 @@ impl World {
         p0: usize,
         nb: usize,
         (force, torque): (&mut [V3], &mut [V3]),
-        (whist, wout, w0): (&mut [f64], &mut [WallOut], usize),
+        (whist, wout, w0): (&mut [f64], &mut [V3], usize),
         dt_hist: f64,
     ) -> u32 {
         let model = &self.cfg.contact;
@@ -2414,12 +2408,12 @@ impl World {
                 let w = lists.wall_w[k] as usize;
                 let h = &mut whist[lk * stride..lk * stride + hl];
                 let off = s.wall_offset[w];
-                let o = match self.wall_geom(i, w, off) {
+                let (f, t) = match self.wall_geom(i, w, off) {
                     None => {
                         for x in h.iter_mut() {
                             *x = 0.0;
                         }
-                        WallOut::default()
+                        (V3::ZERO, V3::ZERO)
                     }
                     Some((gm, a)) => {
                         if gm.delta > lim * self.radius[i] && bad_wall == u32::MAX {
@@ -2433,15 +2427,12 @@ impl World {
                             .materials
                             .coeffs(self.material[i], self.walls[w].material);
                         let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
-                        WallOut {
-                            f: o.force,
-                            t: nn.cross(o.force) * a + o.roll,
-                        }
+                        (o.force, nn.cross(o.force) * a + o.roll)
                     }
                 };
-                force[l] += o.f;
-                torque[l] += o.t;
-                wout[lk] = o;
+                force[l] += f;
+                torque[l] += t;
+                wout[lk] = f;
             }
         }
         bad_wall
@@ -2700,7 +2691,7 @@ impl World {
         }
         for (k, o) in s.wall_out.iter().enumerate() {
             let w = self.lists.wall_w[k] as usize;
-            s.wall_force[w] -= o.f;
+            s.wall_force[w] -= *o;
         }
         self.toc(t0, 3);
         (bad, if fuse { Some(stage1) } else { None })
