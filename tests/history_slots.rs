@@ -1,10 +1,37 @@
 //! Pair history only for the pairs that have a slot (core/src/hist.rs): the bits are those of
 //! the engine that kept history for every listed pair, also where blocks outgrow their history
 //! regions and resume, for any thread count; a checkpoint taken mid-run (which holds every
-//! pair's history) resumes with the same bits.
+//! pair's history) resumes with the same bits; `after_restore` on a live world changes
+//! nothing; writing a checkpoint does not copy the reserved buffers.
 mod common;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use tsubu::checkpoint;
 use tsubu_core::*;
+
+/// The system allocator, recording the largest single request while `WATCH` is set.
+struct Largest;
+static WATCH: AtomicBool = AtomicBool::new(false);
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+unsafe impl GlobalAlloc for Largest {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if WATCH.load(Ordering::Relaxed) {
+            LARGEST.fetch_max(l.size(), Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        if WATCH.load(Ordering::Relaxed) {
+            LARGEST.fetch_max(new, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(p, l, new) }
+    }
+}
+#[global_allocator]
+static ALLOC: Largest = Largest;
 
 /// The falling box of `tests/common` (3000 spheres, 400 steps) and the burst through an
 /// outlet: state hashes minted with commit `cb5cec3`, the last engine that kept history for
@@ -62,4 +89,44 @@ fn checkpoint_mid_run_continues_bit_for_bit() {
     restored.run(230).unwrap();
     assert_eq!(restored.state_hash(), straight.state_hash());
     assert_eq!(restored.state_hash(), GOLDEN[1].1);
+}
+
+/// A live world is already laid out: `after_restore` (public) validates it and changes nothing.
+#[test]
+fn after_restore_on_a_live_world_changes_nothing() {
+    let mut w = common::falling_box(Rolling::ElasticPlastic, 3000, 3000);
+    w.run(400).unwrap();
+    assert!(w.history_repacks() > 0 || w.contact_count() > 100);
+    let mut twin = w.clone();
+    let (h, e) = (w.state_hash(), w.energy().elastic);
+    w.after_restore().unwrap();
+    assert_eq!(w.state_hash(), h);
+    assert_eq!(w.energy().elastic, e);
+    w.after_restore().unwrap();
+    w.run(50).unwrap();
+    twin.run(50).unwrap();
+    assert_eq!(w.state_hash(), twin.state_hash());
+}
+
+/// The checkpoint text is written from the lists as they are: no copy of their buffers, which
+/// are reserved for the capacity (here 4 million pairs, 192 MB of history).
+#[test]
+fn writing_a_checkpoint_copies_no_reserved_buffer() {
+    let mut w = common::falling_box(Rolling::ElasticPlastic, 2000, 500_000);
+    w.run(100).unwrap();
+    assert!(w.memory_bytes().0 > 500_000_000);
+    WATCH.store(true, Ordering::SeqCst);
+    let text = checkpoint::to_string(&w).unwrap();
+    WATCH.store(false, Ordering::SeqCst);
+    let largest = LARGEST.load(Ordering::SeqCst);
+    assert!(
+        largest < 16 * text.len().max(1 << 20),
+        "largest allocation {largest} B for a checkpoint of {} B",
+        text.len()
+    );
+    let mut back = checkpoint::from_str(&text).unwrap();
+    assert_eq!(back.state_hash(), w.state_hash());
+    back.run(10).unwrap();
+    w.run(10).unwrap();
+    assert_eq!(back.state_hash(), w.state_hash());
 }

@@ -87,7 +87,7 @@ impl Cursor {
 /// The checkpoint form of [`Lists`]: the history expanded to `stride` values for every pair
 /// (zeros for a pair without a slot), as checkpoints of format 1 hold it.
 #[cfg(feature = "serde")]
-#[derive(serde::Serialize, serde::Deserialize)]
+#[derive(serde::Deserialize)]
 pub(crate) struct ListsRepr {
     pair_start: Vec<u32>,
     pair_j: Vec<u32>,
@@ -98,21 +98,31 @@ pub(crate) struct ListsRepr {
     wall_hist: Vec<f64>,
 }
 
+/// Checkpoints are written from borrowed lists, the history expanded as it is streamed (no copy
+/// of the lists, whose buffers are reserved to capacity).
 #[cfg(feature = "serde")]
-impl From<Lists> for ListsRepr {
-    fn from(l: Lists) -> ListsRepr {
-        let stride = l.stride as usize;
-        let mut pair_hist = Vec::with_capacity(l.pair_j.len() * stride);
-        l.for_each_hist(|_, h| pair_hist.extend_from_slice(h));
-        ListsRepr {
-            pair_start: l.pair_start,
-            pair_j: l.pair_j,
-            pair_hist,
-            wall_start: l.wall_start,
-            wall_p: l.wall_p,
-            wall_w: l.wall_w,
-            wall_hist: l.wall_hist,
+impl serde::Serialize for Lists {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        struct Expanded<'a>(&'a Lists);
+        impl serde::Serialize for Expanded<'_> {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                use serde::ser::SerializeSeq;
+                let l = self.0;
+                let mut seq = s.serialize_seq(Some(l.pair_j.len() * l.stride as usize))?;
+                l.try_for_each_hist(|_, h| h.iter().try_for_each(|x| seq.serialize_element(x)))?;
+                seq.end()
+            }
         }
+        let mut st = s.serialize_struct("Lists", 7)?;
+        st.serialize_field("pair_start", &self.pair_start)?;
+        st.serialize_field("pair_j", &self.pair_j)?;
+        st.serialize_field("pair_hist", &Expanded(self))?;
+        st.serialize_field("wall_start", &self.wall_start)?;
+        st.serialize_field("wall_p", &self.wall_p)?;
+        st.serialize_field("wall_w", &self.wall_w)?;
+        st.serialize_field("wall_hist", &self.wall_hist)?;
+        st.end()
     }
 }
 
@@ -150,6 +160,18 @@ impl Lists {
     /// Calls `f(k, history)` for every pair `k` in list order with its `stride` history values
     /// (zeros where it has no slot).
     pub(crate) fn for_each_hist(&self, mut f: impl FnMut(usize, &[f64])) {
+        let r: Result<(), ()> = self.try_for_each_hist(|k, h| {
+            f(k, h);
+            Ok(())
+        });
+        debug_assert!(r.is_ok());
+    }
+
+    /// [`Lists::for_each_hist`], stopping at the first error.
+    pub(crate) fn try_for_each_hist<E>(
+        &self,
+        mut f: impl FnMut(usize, &[f64]) -> Result<(), E>,
+    ) -> Result<(), E> {
         let stride = self.stride as usize;
         let zeros = [0.0f64; crate::world::MAX_STRIDE];
         let mut next = 0usize;
@@ -159,22 +181,63 @@ impl Lists {
             let mut at = self.blk_hist[b] as usize;
             for k in k0..k1 {
                 if bit(words, k - k0) {
-                    f(k, &self.pair_hist[at * stride..(at + 1) * stride]);
+                    f(k, &self.pair_hist[at * stride..(at + 1) * stride])?;
                     at += 1;
                 } else {
-                    f(k, &zeros[..stride]);
+                    f(k, &zeros[..stride])?;
                 }
             }
             next = next.max(k1);
         }
         for k in next..self.pair_j.len() {
-            f(k, &zeros[..stride]);
+            f(k, &zeros[..stride])?;
         }
+        Ok(())
+    }
+
+    /// Whether the lists are laid out (a live world's), not the expanded form of a checkpoint
+    /// just deserialised.
+    pub(crate) fn laid_out(&self) -> bool {
+        !self.blk_hist.is_empty()
+    }
+
+    /// Whether the layout is consistent with the rows: a region per block of at most one slot
+    /// per pair holding `blk_used` slots, as many touch bits set, and the history's length.
+    pub(crate) fn layout_ok(&self, stride: usize) -> bool {
+        let nb = self.rows().div_ceil(PARTICLE_CHUNK);
+        if self.stride as usize != stride
+            || self.blk_used.len() != nb
+            || self.blk_hist.len() != nb + 1
+            || self.blk_word.len() != nb + 1
+            || self.blk_hist[0] != 0
+            || self.blk_word[0] != 0
+            || self.touch.len() != self.blk_word[nb] as usize
+            || self.pair_hist.len() != self.blk_hist[nb] as usize * stride
+        {
+            return false;
+        }
+        (0..nb).all(|b| {
+            let (k0, k1) = self.block_pairs(b);
+            let (h0, h1) = (self.blk_hist[b], self.blk_hist[b + 1]);
+            let (w0, w1) = (self.blk_word[b] as usize, self.blk_word[b + 1] as usize);
+            h0 <= h1
+                && (h1 - h0) as usize <= k1 - k0
+                && self.blk_used[b] <= h1 - h0
+                && w0 <= w1
+                && w1 - w0 == (k1 - k0).div_ceil(64)
+                && self.touch[w0..w1]
+                    .iter()
+                    .map(|w| w.count_ones())
+                    .sum::<u32>()
+                    == self.blk_used[b]
+        })
     }
 
     /// Lay out lists whose `pair_hist` holds `stride` values for every pair (a restored
-    /// checkpoint): a slot for every pair with a non-zero value, in place.
-    pub(crate) fn compact_expanded(&mut self, stride: usize) {
+    /// checkpoint), in place: a slot for every pair with a non-zero value or for which
+    /// `touching(k)` (as the pair pass leaves them: so a scene without history does not find
+    /// every contact new).
+    pub(crate) fn compact_expanded(&mut self, stride: usize, touching: impl Fn(usize) -> bool) {
         self.stride = stride as u32;
         let np = self.pair_j.len();
         let nblocks = self.rows().div_ceil(PARTICLE_CHUNK);
@@ -193,7 +256,7 @@ impl Lists {
             let first = at;
             for k in k0..k1 {
                 let h = k * stride..(k + 1) * stride;
-                if self.pair_hist[h.clone()].iter().any(|&x| x != 0.0) {
+                if touching(k) || self.pair_hist[h.clone()].iter().any(|&x| x != 0.0) {
                     self.pair_hist.copy_within(h, at * stride);
                     self.touch[w0 + (k - k0) / 64] |= 1 << ((k - k0) % 64);
                     at += 1;
@@ -357,7 +420,7 @@ mod tests {
     fn compacting_keeps_every_pair_history() {
         let l0 = scene();
         let mut l = scene();
-        l.compact_expanded(3);
+        l.compact_expanded(3, |_| false);
         assert_eq!(collect(&l), l0.pair_hist);
         assert_eq!(l.blk_used.len(), 3);
         for b in 0..3 {
@@ -375,7 +438,7 @@ mod tests {
     fn slot_of_finds_the_slot_of_every_pair() {
         let l0 = scene();
         let mut l = scene();
-        l.compact_expanded(3);
+        l.compact_expanded(3, |_| false);
         let mut prefix = Vec::new();
         l.rank_prefix(&mut prefix);
         for (i, k) in l0.pairs() {
@@ -395,7 +458,7 @@ mod tests {
     #[test]
     fn repack_gives_a_stopped_block_a_slot_per_pair_and_keeps_its_pieces() {
         let mut l = scene();
-        l.compact_expanded(3);
+        l.compact_expanded(3, |_| false);
         let before: Vec<(u32, u32)> = (0..3).map(|b| (l.blk_hist[b], l.blk_used[b])).collect();
         let slot = |l: &Lists, b: usize, s: u32| {
             let at = (l.blk_hist[b] + s) as usize * 3;

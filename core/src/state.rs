@@ -423,8 +423,15 @@ impl World {
                 && start.windows(2).all(|w| w[0] <= w[1])
                 && start[n] as usize == len
         };
+        // A checkpoint holds every pair's history (expanded); a live world (`after_restore`
+        // called again) its layout.
+        let hist_ok = if l.laid_out() {
+            l.layout_ok(stride)
+        } else {
+            l.pair_hist.len() == l.pair_j.len() * stride
+        };
         if !rows_ok(&l.pair_start, l.pair_j.len())
-            || l.pair_hist.len() != l.pair_j.len() * stride
+            || !hist_ok
             || l.pair_j.len() > cap.pairs as usize
         {
             return Err(corrupt("checkpoint pair list"));
@@ -529,8 +536,19 @@ impl World {
         reserve(&mut l.wall_start, np + 1);
         reserve(&mut l.pair_j, cap.pairs as usize);
         reserve(&mut l.pair_hist, cap.pairs as usize * stride);
-        // The checkpoint holds every pair's history: a slot for each non-zero one.
-        l.compact_expanded(stride);
+        if !l.laid_out() {
+            // The checkpoint holds every pair's history: a slot for each non-zero one and each
+            // touching pair.
+            let touching: alloc::vec::Vec<bool> = l
+                .pairs()
+                .map(|(i, k)| {
+                    let j = l.pair_j[k] as usize;
+                    let sum = self.radius[i] + self.radius[j];
+                    (self.pos[j] - self.pos[i]).norm2() < sum * sum
+                })
+                .collect();
+            l.compact_expanded(stride, |k| touching[k]);
+        }
         let nb = crate::hist::block_capacity(&cap);
         reserve(&mut l.touch, crate::hist::word_capacity(&cap));
         reserve(&mut l.blk_hist, nb + 1);

@@ -284,8 +284,8 @@ impl Grid {
 #[derive(Debug, Default, PartialEq)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(into = "crate::hist::ListsRepr", from = "crate::hist::ListsRepr")
+    derive(serde::Deserialize),
+    serde(from = "crate::hist::ListsRepr")
 )]
 pub(crate) struct Lists {
     /// Row starts of owner particles, len n + 1.
@@ -1419,13 +1419,13 @@ impl World {
     pub fn stats(&self) -> Stats {
         self.stats
     }
-    /// Particles removed at outlets so far (exact count).
     /// Pair passes in which a particle block had more new contacts than its history region
     /// had room for, so that the regions were laid out again (core/src/hist.rs). Neither the
     /// bits nor the forces depend on it; it is a measure of the regions' slack.
     pub fn history_repacks(&self) -> u64 {
         self.scratch.hist_repacks
     }
+    /// Particles removed at outlets so far (exact count).
     pub fn removed_total(&self) -> u64 {
         self.removed_total
     }
