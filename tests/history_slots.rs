@@ -130,3 +130,22 @@ fn writing_a_checkpoint_copies_no_reserved_buffer() {
     w.run(10).unwrap();
     assert_eq!(back.state_hash(), w.state_hash());
 }
+
+/// A restored world gives a slot to every pair in contact, as a pass leaves them: without
+/// tangential history (all histories zero) its first step finds no contact new and repacks
+/// nothing.
+#[test]
+fn a_restored_world_without_history_does_not_repack() {
+    let model = ContactModel {
+        tangential: Tangential::None,
+        ..ContactModel::default()
+    };
+    let mut w = common::falling_box_with(model, 3000, 3000);
+    w.run(300).unwrap();
+    assert!(w.contact_count() > 100, "{} contacts", w.contact_count());
+    let mut back = checkpoint::from_str(&checkpoint::to_string(&w).unwrap()).unwrap();
+    back.run(1).unwrap();
+    w.run(1).unwrap();
+    assert_eq!(back.history_repacks(), 0);
+    assert_eq!(back.state_hash(), w.state_hash());
+}

@@ -718,17 +718,7 @@ pub(crate) mod pairs {
                     } else {
                         force[li] = fi;
                         torque[li] = ti;
-                        *cur = Cursor {
-                            k: k as u32,
-                            row: li as u32,
-                            w: w as u32,
-                            r: r as u32,
-                            e: e as u32,
-                            slot: sl as u32,
-                            bad,
-                            stopped: true,
-                            fresh: false,
-                        };
+                        *cur = Cursor::at([k, li, w, r, e, sl], bad, true);
                         return;
                     }
                 }
@@ -795,16 +785,6 @@ pub(crate) mod pairs {
             force[li] = fi;
             torque[li] = ti;
         }
-        *cur = Cursor {
-            k: k1 as u32,
-            row: nb as u32,
-            w: w as u32,
-            r: r as u32,
-            e: e as u32,
-            slot: next_slot as u32,
-            bad,
-            stopped: false,
-            fresh: false,
-        };
+        *cur = Cursor::at([k1, nb, w, r, e, next_slot], bad, false);
     }
 }

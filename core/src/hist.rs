@@ -68,6 +68,22 @@ pub(crate) struct Cursor {
 }
 
 impl Cursor {
+    /// A started block's cursor: `[k, row, w, r, e, slot]`, `bad`, `stopped`.
+    pub(crate) fn at(v: [usize; 6], bad: u32, stopped: bool) -> Cursor {
+        let [k, row, w, r, e, slot] = v.map(|x| x as u32);
+        Cursor {
+            k,
+            row,
+            w,
+            r,
+            e,
+            slot,
+            bad,
+            stopped,
+            fresh: false,
+        }
+    }
+
     /// A block's pass from its first pair, with `used` slots of old history.
     pub(crate) fn start(k0: usize, used: u32) -> Cursor {
         Cursor {

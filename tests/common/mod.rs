@@ -191,6 +191,18 @@ pub fn burst(on_exit: ExitPolicy, capacity: u32) -> World {
 /// A box with five walls and a tube lowered into the falling spheres (2 sizes by mass, two
 /// materials, friction, `rolling`): `n` spheres asked for, particle capacity `capacity`.
 pub fn falling_box(rolling: Rolling, n: u32, capacity: u32) -> World {
+    falling_box_with(
+        ContactModel {
+            rolling,
+            ..ContactModel::default()
+        },
+        n,
+        capacity,
+    )
+}
+
+/// [`falling_box`] with contact model `model`.
+pub fn falling_box_with(model: ContactModel, n: u32, capacity: u32) -> World {
     use tsubu_core::insert::{
         fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution,
     };
@@ -202,10 +214,7 @@ pub fn falling_box(rolling: Rolling, n: u32, capacity: u32) -> World {
         1.5e-3,
         capacity,
     );
-    cfg.contact = ContactModel {
-        rolling,
-        ..ContactModel::default()
-    };
+    cfg.contact = model;
     cfg.default_pair = PairProps {
         restitution: 0.6,
         friction: 0.5,
