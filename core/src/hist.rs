@@ -174,7 +174,7 @@ impl Lists {
     }
 
     /// Calls `f(k, history)` for every pair `k` in list order with its `stride` history values
-    /// (zeros where it has no slot).
+    /// (zeros where it has no slot). The lists are laid out: their blocks cover every pair.
     pub(crate) fn for_each_hist(&self, mut f: impl FnMut(usize, &[f64])) {
         let r: Result<(), ()> = self.try_for_each_hist(|k, h| {
             f(k, h);
@@ -190,7 +190,6 @@ impl Lists {
     ) -> Result<(), E> {
         let stride = self.stride as usize;
         let zeros = [0.0f64; crate::world::MAX_STRIDE];
-        let mut next = 0usize;
         for b in 0..self.blk_used.len() {
             let (k0, k1) = self.block_pairs(b);
             let words = &self.touch[self.blk_word[b] as usize..self.blk_word[b + 1] as usize];
@@ -203,10 +202,6 @@ impl Lists {
                     f(k, &zeros[..stride])?;
                 }
             }
-            next = next.max(k1);
-        }
-        for k in next..self.pair_j.len() {
-            f(k, &zeros[..stride])?;
         }
         Ok(())
     }
@@ -255,15 +250,38 @@ impl Lists {
     /// every contact new).
     pub(crate) fn compact_expanded(&mut self, stride: usize, touching: impl Fn(usize) -> bool) {
         self.stride = stride as u32;
-        let np = self.pair_j.len();
-        let nblocks = self.rows().div_ceil(PARTICLE_CHUNK);
+        let mut hist = core::mem::take(&mut self.pair_hist);
+        let total = self.lay_out(|k, at| match k {
+            Some(k) => {
+                let h = k * stride..(k + 1) * stride;
+                let keep = touching(k) || hist[h.clone()].iter().any(|&x| x != 0.0);
+                if keep {
+                    hist.copy_within(h, at * stride);
+                }
+                keep
+            }
+            // The slack is never read before it is written; kept clean anyway.
+            None => {
+                hist[at * stride..(at + 1) * stride].fill(0.0);
+                false
+            }
+        });
+        hist.truncate(total * stride);
+        self.pair_hist = hist;
+    }
+
+    /// Lay out the regions for the rows (the touch bits and the block arrays), block by block in
+    /// pair order: `place(Some(k), slot)` says whether pair `k` takes the block's next slot (and
+    /// moves its data there), `place(None, slot)` is told each slot of a block's slack. A slot
+    /// never lies after its pair (a region holds at most one slot per pair), so data moved front
+    /// to back in the same buffer is read before it is overwritten. Returns the slots in all.
+    pub(crate) fn lay_out(&mut self, mut place: impl FnMut(Option<usize>, usize) -> bool) -> usize {
         self.touch.clear();
         self.blk_hist.clear();
         self.blk_used.clear();
         self.blk_word.clear();
-        // Slots are written at or before their pair's own entry: in place, front to back.
         let mut at = 0usize;
-        for b in 0..nblocks {
+        for b in 0..self.rows().div_ceil(PARTICLE_CHUNK) {
             let (k0, k1) = self.block_pairs(b);
             self.blk_hist.push(at as u32);
             self.blk_word.push(self.touch.len() as u32);
@@ -271,25 +289,22 @@ impl Lists {
             self.touch.resize(w0 + (k1 - k0).div_ceil(64), 0);
             let first = at;
             for k in k0..k1 {
-                let h = k * stride..(k + 1) * stride;
-                if touching(k) || self.pair_hist[h.clone()].iter().any(|&x| x != 0.0) {
-                    self.pair_hist.copy_within(h, at * stride);
+                if place(Some(k), at) {
                     self.touch[w0 + (k - k0) / 64] |= 1 << ((k - k0) % 64);
                     at += 1;
                 }
             }
             let used = (at - first) as u32;
             self.blk_used.push(used);
-            let size = region_size((k1 - k0) as u32, used) as usize;
-            // The slack is zero (never read before it is written, but kept clean).
-            for x in &mut self.pair_hist[at * stride..(first + size).min(np) * stride] {
-                *x = 0.0;
+            let end = first + region_size((k1 - k0) as u32, used) as usize;
+            for slot in at..end {
+                place(None, slot);
             }
-            at = first + size;
+            at = end;
         }
         self.blk_hist.push(at as u32);
         self.blk_word.push(self.touch.len() as u32);
-        self.pair_hist.truncate(at * stride);
+        at
     }
 
     /// Per word of `touch`, the set bits of its block's words before it (for [`Lists::slot_of`]).

@@ -2165,40 +2165,22 @@ impl World {
         {
             let back = &mut s.back;
             let carry = &mut s.srev_slot;
-            let np_new = back.pair_start.len() - 1;
-            back.touch.clear();
-            back.blk_hist.clear();
-            back.blk_used.clear();
-            back.blk_word.clear();
-            // Sources per new slot, written over the sources per new pair: a slot never lies
-            // after its pair (a region is at most one slot per pair), so front to back.
-            let mut at = 0usize;
-            for b in 0..np_new.div_ceil(par::PARTICLE_CHUNK) {
-                let (k0, k1) = back.block_pairs(b);
-                back.blk_hist.push(at as u32);
-                back.blk_word.push(back.touch.len() as u32);
-                let w0 = back.touch.len();
-                back.touch.resize(w0 + (k1 - k0).div_ceil(64), 0);
-                let first = at;
-                for k in k0..k1 {
+            // Sources per new slot, written over the sources per new pair (front to back, see
+            // `Lists::lay_out`); the slack has none.
+            let total = back.lay_out(|k, at| match k {
+                Some(k) => {
                     let src = carry[k];
                     if src != 0 {
                         carry[at] = src;
-                        back.touch[w0 + (k - k0) / 64] |= 1 << ((k - k0) % 64);
-                        at += 1;
                     }
+                    src != 0
                 }
-                let used = (at - first) as u32;
-                back.blk_used.push(used);
-                let end = first + crate::hist::region_size((k1 - k0) as u32, used) as usize;
-                for c in &mut carry[at..end] {
-                    *c = 0;
+                None => {
+                    carry[at] = 0;
+                    false
                 }
-                at = end;
-            }
-            back.blk_hist.push(at as u32);
-            back.blk_word.push(back.touch.len() as u32);
-            carry.truncate(at);
+            });
+            carry.truncate(total);
             carry_in_place(&mut self.lists.pair_hist, carry, &mut s.carry_bits, stride);
             let l = &mut self.lists;
             core::mem::swap(&mut l.touch, &mut back.touch);
