@@ -14,7 +14,7 @@
 //! steps; default as `liggghts/run.sh`: bed 5000 / 2000 / 1000 for 10k / 50k / 200k and 200 for
 //! 1M, pour 10 000), `TSUBU_BENCH_THREADS` (comma list, default `1,2`), `TSUBU_BENCH_REPEAT`
 //! (timed runs per thread count, best reported, default 1), `TSUBU_BENCH_RESETTLE=1` (ignore the
-//! cached bed), `TSUBU_BENCH_STAGES=1` (one more 1-thread run with per-stage timing),
+//! cached bed), `TSUBU_BENCH_STAGES=1` (one more run per thread count with per-stage timing),
 //! `TSUBU_BENCH_LIGGGHTS=1` (after each thread count, run `../shared/bench/liggghts/run.sh SCENE
 //! N RANKS` with as many ranks as threads and print the ratio; another value is taken as the
 //! path of `run.sh`).
@@ -668,10 +668,10 @@ fn main() -> Res<()> {
         }
         results.extend(best);
     }
-    if stages {
+    for &t in threads.iter().filter(|_| stages) {
         let mut w = base.clone();
         w.set_stage_timing(true);
-        let (wall_s, r) = with_threads(1, || {
+        let (wall_s, r) = with_threads(t, || {
             let t0 = Instant::now();
             let r = w.run(steps);
             (t0.elapsed().as_secs_f64(), r)
@@ -680,7 +680,7 @@ fn main() -> Res<()> {
         let st = w.stage_times();
         let sum: f64 = st.iter().map(|x| x.1).sum();
         let mut line = format!(
-            "tsubu-stages scene={name} N={} threads=1 wall_s={wall_s:.3}",
+            "tsubu-stages scene={name} N={} threads={t} wall_s={wall_s:.3}",
             w.len()
         );
         for (k, v) in st {

@@ -203,3 +203,136 @@ where
         acc
     }
 }
+
+/// Run `f` (a stepping loop) with the pool's other workers kept busy looking for work until it
+/// returns, so that they do not go to sleep between the parallel stages of consecutive steps.
+///
+/// A rayon worker that finds no work for a few microseconds parks its thread; on a virtual
+/// machine waking it again costs 100–200 µs (benches/RESULTS.md, session 10), which is as long
+/// as a whole parallel stage of a 10 000-particle step. Here each other worker runs one
+/// spinning job for the duration of `f`: it executes (steals) whatever work appears and yields
+/// its core to the OS scheduler between polls, so it stays runnable but gives way to any other
+/// thread that wants the core. Scheduling only: chunks, and so the results, are unchanged.
+///
+/// Outside a pool with more than one worker (or without `rayon`) this is just `f()`.
+pub fn with_workers_awake<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    #[cfg(feature = "rayon")]
+    {
+        let n = rayon::current_num_threads();
+        if let (Some(me), true) = (rayon::current_thread_index(), n > 1) {
+            let sync = Spin {
+                done: AtomicBool::new(false),
+                started: AtomicUsize::new(0),
+                total: n - 1,
+                caller: me,
+            };
+            return nest(n - 1, f, &sync);
+        }
+    }
+    f()
+}
+
+#[cfg(feature = "rayon")]
+use core::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// What the spinning jobs of one [`with_workers_awake`] share.
+#[cfg(feature = "rayon")]
+struct Spin {
+    /// The loop has returned.
+    done: AtomicBool,
+    /// Spinning jobs that have started on a worker of their own.
+    started: AtomicUsize,
+    total: usize,
+    /// The worker running the loop.
+    caller: usize,
+}
+
+/// `f` on this worker after `k` spinning jobs were pushed onto its deque (nested `join`s: the
+/// jobs live on the stack, nothing is allocated), where the idle workers steal them.
+#[cfg(feature = "rayon")]
+fn nest<R: Send>(k: usize, f: impl FnOnce() -> R + Send, sync: &Spin) -> R {
+    if k == 0 {
+        let r = f();
+        sync.done.store(true, Ordering::Release);
+        return r;
+    }
+    rayon::join(|| nest(k - 1, f, sync), || spin_until(sync)).0
+}
+
+#[cfg(feature = "rayon")]
+std::thread_local! {
+    /// This worker is running a [`spin_until`] job (a second one it steals returns at once).
+    static SPINNING: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+}
+
+/// The spinning job of [`with_workers_awake`]: poll for work until the loop is done. Never
+/// runs on the caller's worker (that one would spin inside its own loop), nor twice on one
+/// worker. Until every spinning job has a worker (or for at most a millisecond) it only yields
+/// the core and takes no work, so that it does not take a second spinning job from the deque
+/// before another idle worker could.
+#[cfg(feature = "rayon")]
+fn spin_until(sync: &Spin) {
+    if rayon::current_thread_index() == Some(sync.caller) || SPINNING.with(|s| s.replace(true)) {
+        return;
+    }
+    sync.started.fetch_add(1, Ordering::AcqRel);
+    #[cfg(test)]
+    tests::SPINNERS.fetch_add(1, Ordering::SeqCst);
+    let t = std::time::Instant::now();
+    while sync.started.load(Ordering::Acquire) < sync.total
+        && !sync.done.load(Ordering::Acquire)
+        && t.elapsed().as_micros() < 1000
+    {
+        std::thread::yield_now();
+    }
+    while !sync.done.load(Ordering::Acquire) {
+        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+            std::thread::yield_now();
+        }
+    }
+    SPINNING.with(|s| s.set(false));
+}
+
+#[cfg(all(test, feature = "rayon"))]
+mod tests {
+    use core::sync::atomic::{AtomicU32, Ordering};
+    use rayon::prelude::*;
+
+    /// Spinning jobs that started to spin (not those that returned at once).
+    pub(super) static SPINNERS: AtomicU32 = AtomicU32::new(0);
+
+    #[test]
+    fn workers_spin_while_the_loop_runs_and_stop_after_it() {
+        for threads in [1usize, 2, 3, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let s0 = SPINNERS.load(Ordering::SeqCst);
+            let (sum, seen) = pool.install(|| {
+                super::with_workers_awake(|| {
+                    // Wait (bounded) for the other workers to take their spinning jobs.
+                    let t = std::time::Instant::now();
+                    while SPINNERS.load(Ordering::SeqCst) - s0 < threads as u32 - 1
+                        && t.elapsed().as_secs() < 10
+                    {
+                        std::thread::yield_now();
+                    }
+                    let seen = SPINNERS.load(Ordering::SeqCst) - s0;
+                    // Parallel work inside is still shared out (the spinners steal it).
+                    let sum: u64 = (0..100_000u64).into_par_iter().map(|x| x * x).sum();
+                    (sum, seen)
+                })
+            });
+            assert_eq!(sum, (0..100_000u64).map(|x| x * x).sum::<u64>());
+            assert!(
+                seen >= threads as u32 - 1,
+                "{threads} threads: {seen} spinning workers"
+            );
+            // Every worker is free again: a job on each of them completes.
+            assert_eq!(pool.broadcast(|c| c.index()).len(), threads);
+        }
+        // Outside any pool: just the call.
+        assert_eq!(super::with_workers_awake(|| 7), 7);
+    }
+}

@@ -1649,10 +1649,10 @@ impl World {
     /// the particles and one parallel region fewer per step, with the arithmetic — and the bits —
     /// of separate steps.
     pub fn run(&mut self, n: u64) -> Result<()> {
-        for k in 0..n {
-            self.step_fused(k + 1 < n)?;
+        if n < 2 {
+            return (0..n).try_for_each(|_| self.step_fused(false));
         }
-        Ok(())
+        par::with_workers_awake(|| (0..n).try_for_each(|k| self.step_fused(k + 1 < n)))
     }
 
     /// Advance one step (velocity Verlet). On error the world is left as it was at the point of
