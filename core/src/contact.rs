@@ -409,12 +409,15 @@ pub(crate) mod pairs {
 
     /// What one particle block of the pair pass writes: the forces and torques of its
     /// particles `p0..p0 + force.len()` (already holding their base loads), and the block's
-    /// spill slots (one per list pair whose partner lies outside the block, in pair order).
+    /// spill: one bit per spill slot (a list pair whose partner lies outside the block, in pair
+    /// order), set where the pair is in contact, and for each set bit, in the same order, an
+    /// entry of the block's spill region `spill`.
     pub(crate) struct BlockOut<'a> {
         pub(crate) p0: usize,
         pub(crate) force: &'a mut [V3],
         pub(crate) torque: &'a mut [V3],
         pub(crate) spill: &'a mut [Spill],
+        pub(crate) sbits: &'a mut [u64],
     }
 
     /// [`super::reproject`] of one history vector, without its `V3` temporaries.
@@ -620,9 +623,10 @@ pub(crate) mod pairs {
 
     /// Evaluate the pairs `k0..k1` (the rows of one particle block, see [`BlockOut`]) and add
     /// each contact's force and torques to its two particles in pair order: directly where the
-    /// particle is in the block, into the pair's spill slot (force on the owner, torque on the
-    /// partner) where the partner is not. Pairs not in contact add nothing, lose their history
-    /// slot and leave a zero spill slot.
+    /// particle is in the block, into the block's next spill entry (force on the owner, torque
+    /// on the partner; the pair's spill bit set) where the partner is not. Pairs not in contact
+    /// add nothing, lose their history slot and leave their spill bit clear. A block whose
+    /// spill region is full stops before the contact as for a full history region.
     ///
     /// History (core/src/hist.rs): `hist` is the block's region of `cap` slots (`stride` values
     /// each), `bits` the block's touch bits. The old slots (`cur.r..cur.e`) are read in pair
@@ -657,9 +661,9 @@ pub(crate) mod pairs {
         let epsd = model.rolling == Rolling::ElasticPlastic;
         let np = p.pos.len();
         let (p0, nb) = (out.p0, out.force.len());
-        let (force, torque, spill) = (out.force, out.torque, out.spill);
+        let (force, torque, spill, sbits) = (out.force, out.torque, out.spill, out.sbits);
         if cur.fresh {
-            spill.fill(Spill::default());
+            sbits.fill(0);
             cur.fresh = false;
         }
         let mut bad = cur.bad;
@@ -680,6 +684,7 @@ pub(crate) mod pairs {
         let kstart = cur.k as usize;
         let (mut w, mut r, mut e) = (cur.w as usize, cur.r as usize, cur.e as usize);
         let mut next_slot = cur.slot as usize;
+        let mut ws = cur.ws as usize;
         for li in cur.row as usize..nb {
             let i = p0 + li;
             let (r0, r1) = (p.pair_start[i] as usize, p.pair_start[i + 1] as usize);
@@ -708,6 +713,14 @@ pub(crate) mod pairs {
                     *word &= !(1u64 << (rel % 64));
                     continue;
                 }
+                if ext && ws >= spill.len() {
+                    // No spill entry left for this contact: stop before it.
+                    force[li] = fi;
+                    torque[li] = ti;
+                    *cur = Cursor::at([k, li, w, r, e, sl, ws], bad, true);
+                    cur.spill_full = true;
+                    return;
+                }
                 if !old && ((w == r && r < e) || w >= cap) {
                     // A new contact whose slot would overwrite an unread one (or lie beyond
                     // the region): move the unread slots to the end of the region, or stop.
@@ -718,7 +731,7 @@ pub(crate) mod pairs {
                     } else {
                         force[li] = fi;
                         torque[li] = ti;
-                        *cur = Cursor::at([k, li, w, r, e, sl], bad, true);
+                        *cur = Cursor::at([k, li, w, r, e, sl, ws], bad, true);
                         return;
                     }
                 }
@@ -769,8 +782,12 @@ pub(crate) mod pairs {
                 fi += f;
                 ti += tii;
                 if ext {
-                    if let Some(s) = spill.get_mut(sl) {
+                    if let Some(s) = spill.get_mut(ws) {
                         *s = Spill { f, t: tj };
+                    }
+                    ws += 1;
+                    if let Some(b) = sbits.get_mut(sl / 64) {
+                        *b |= 1u64 << (sl % 64);
                     }
                 } else if lj == li {
                     // A pair with itself cannot be listed; kept exact anyway.
@@ -785,6 +802,6 @@ pub(crate) mod pairs {
             force[li] = fi;
             torque[li] = ti;
         }
-        *cur = Cursor::at([k1, nb, w, r, e, next_slot], bad, false);
+        *cur = Cursor::at([k1, nb, w, r, e, next_slot, ws], bad, false);
     }
 }

@@ -51,7 +51,8 @@ pub(crate) fn bit(words: &[u64], rel: usize) -> bool {
 
 /// Where a block that stopped in the pair pass resumes (all block-relative, in slots): the next
 /// pair and row, the next write and read slots, the end of the unread slots, the next spill
-/// slot, the lowest pair with an excessive overlap so far.
+/// slot (one per listed pair with its partner outside the block) and the spill entries written
+/// (one per such pair in contact), the lowest pair with an excessive overlap so far.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(crate) struct Cursor {
     pub(crate) k: u32,
@@ -60,17 +61,20 @@ pub(crate) struct Cursor {
     pub(crate) r: u32,
     pub(crate) e: u32,
     pub(crate) slot: u32,
+    pub(crate) ws: u32,
     pub(crate) bad: u32,
-    /// The block stopped before pair `k` (its region was full).
+    /// The block stopped before pair `k` (its history region or its spill region was full).
     pub(crate) stopped: bool,
-    /// Not started yet: the kernel sets the block's spill slots to zero first.
+    /// Not started yet: the kernel clears the block's spill bits first.
     pub(crate) fresh: bool,
+    /// It stopped because its spill region was full (else its history region was).
+    pub(crate) spill_full: bool,
 }
 
 impl Cursor {
-    /// A started block's cursor: `[k, row, w, r, e, slot]`, `bad`, `stopped`.
-    pub(crate) fn at(v: [usize; 6], bad: u32, stopped: bool) -> Cursor {
-        let [k, row, w, r, e, slot] = v.map(|x| x as u32);
+    /// A started block's cursor: `[k, row, w, r, e, slot, ws]`, `bad`, `stopped`.
+    pub(crate) fn at(v: [usize; 7], bad: u32, stopped: bool) -> Cursor {
+        let [k, row, w, r, e, slot, ws] = v.map(|x| x as u32);
         Cursor {
             k,
             row,
@@ -78,9 +82,11 @@ impl Cursor {
             r,
             e,
             slot,
+            ws,
             bad,
             stopped,
             fresh: false,
+            spill_full: false,
         }
     }
 
@@ -93,9 +99,11 @@ impl Cursor {
             r: 0,
             e: used,
             slot: 0,
+            ws: 0,
             bad: u32::MAX,
             stopped: false,
             fresh: true,
+            spill_full: false,
         }
     }
 }

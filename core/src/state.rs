@@ -153,7 +153,7 @@ impl World {
     /// Heap memory of the world in bytes: `(reserved, in_use)`. `reserved` counts the capacity
     /// of every buffer (fixed at creation; pages never written are not resident), `in_use` the
     /// part holding data now (particles, the Verlet lists with their history, the index
-    /// buffer of the next rebuild, the spill slots of the pair pass and their index, the history
+    /// buffer of the next rebuild, the spill entries of the pair pass and their index, the history
     /// carry of the last rebuild, the cell grid and the other scratch). Peak resident memory of a
     /// stepping world is close to `in_use` plus whatever capacity a rebuild has touched before.
     pub fn memory_bytes(&self) -> (u64, u64) {
@@ -201,6 +201,11 @@ impl World {
         a.v(&s.carry_bits);
         a.v(&s.spill);
         a.v(&s.spill_start);
+        a.v(&s.spill_bits);
+        a.v(&s.spill_word);
+        a.v(&s.spill_wpos);
+        a.v(&s.spill_reg);
+        a.v(&s.spill_used);
         a.v(&s.blk_cur);
         a.v(&s.wall_out);
         a.v(&s.srev_start);

@@ -370,19 +370,34 @@ pub(crate) struct Scratch {
     pub(crate) back: Lists,
     /// Two bits per list position for the in-place history permutation (referenced, filled).
     pub(crate) carry_bits: Vec<u64>,
-    /// Spill slots of the pair pass: one per list pair whose partner is in another particle
-    /// block ([`par::PARTICLE_CHUNK`]), grouped by the owner's block, in pair order.
+    /// Spill of the pair pass. A spill slot is a list pair whose partner is in another
+    /// particle block ([`par::PARTICLE_CHUNK`]); slots are grouped by the owner's block, in
+    /// pair order. Only the slots in contact get an entry: `spill_bits` has one bit per slot
+    /// (each block's bits start a new word, at `spill_word`), set for a contact, and `spill`
+    /// the entries of the set bits, in slot order, in one region per block (`spill_reg`,
+    /// sized before every pass for the block's contacts of the pass before plus slack).
+    /// `spill_wpos` is the entry of each word's first set bit.
     pub(crate) spill: Vec<Spill>,
     /// First spill slot of each particle block (blocks + 1 entries).
     pub(crate) spill_start: Vec<u32>,
+    pub(crate) spill_bits: Vec<u64>,
+    /// First word of each block's spill bits (blocks + 1 entries).
+    pub(crate) spill_word: Vec<u32>,
+    pub(crate) spill_wpos: Vec<u32>,
+    /// First entry of each block's spill region (blocks + 1 entries).
+    pub(crate) spill_reg: Vec<u32>,
+    /// Spill entries each block wrote in the last pass (sizes the next pass's regions).
+    pub(crate) spill_used: Vec<u32>,
     /// Each block's history cursor in the pair pass (core/src/hist.rs).
     pub(crate) blk_cur: Vec<Cursor>,
     /// Pair passes in which a block's history region was too small (then laid out again).
     pub(crate) hist_repacks: u64,
+    /// Of those, the passes in which a block's spill region was full.
+    pub(crate) spill_overflows: u64,
     /// Each wall contact's force on its particle (the walls' reactions are summed from them).
     pub(crate) wall_out: Vec<V3>,
     /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
-    /// `srev_slot`, in increasing slot order). During a rebuild (which makes them again at
+    /// `srev_slot`, in increasing slot order, each as its bit's index in `spill_bits`). During a rebuild (which makes them again at
     /// its end) they are its scratch: see `World::rebuild_lists`.
     pub(crate) srev_start: Vec<u32>,
     pub(crate) srev_slot: Vec<u32>,
@@ -405,6 +420,94 @@ pub(crate) struct Scratch {
     /// Stage 1 of the next step, done by a fused gather pass inside [`World::run`] (taken by
     /// that next step; never set between calls).
     pub(crate) stage1: Option<Stage1>,
+}
+
+impl Scratch {
+    /// Size each block's spill region for the pair pass ahead: the entries it wrote in the pass
+    /// before plus slack ([`crate::hist::region_size`]), at most one per spill slot.
+    pub(crate) fn layout_spill(&mut self, nblocks: usize) {
+        self.spill_reg.clear();
+        self.spill_reg.push(0);
+        let mut at = 0u32;
+        for b in 0..nblocks {
+            let slots = self.spill_start[b + 1] - self.spill_start[b];
+            at += crate::hist::region_size(slots, self.spill_used[b]);
+            self.spill_reg.push(at);
+        }
+        self.spill.resize(at as usize, Spill::default());
+    }
+
+    /// Lay the spill regions out again after a pair pass in which blocks stopped (`cur`): a
+    /// stopped block's region gets an entry per spill slot, so that it cannot stop again, the
+    /// others as many as they wrote; the entries written move along, in place.
+    pub(crate) fn relayout_spill(&mut self, spill: &mut Vec<Spill>, cur: &[Cursor]) {
+        let nb = cur.len();
+        if cur.iter().any(|c| c.spill_full) {
+            self.spill_overflows += 1;
+        }
+        let starts = &self.spill_start;
+        let size = |b: usize| -> usize {
+            if cur[b].stopped {
+                (starts[b + 1] - starts[b]) as usize
+            } else {
+                cur[b].ws as usize
+            }
+        };
+        let total: usize = (0..nb).map(size).sum();
+        if total > spill.len() {
+            spill.resize(total, Spill::default());
+        }
+        let reg = &self.spill_reg;
+        // Entries that move towards the front, in block order; then those that move back, in
+        // reverse (neither overwrites entries not moved yet).
+        let mut new0 = 0usize;
+        for b in 0..nb {
+            let (old0, len) = (reg[b] as usize, cur[b].ws as usize);
+            if new0 < old0 {
+                spill.copy_within(old0..old0 + len, new0);
+            }
+            new0 += size(b);
+        }
+        let mut end = total;
+        for b in (0..nb).rev() {
+            let new0 = end - size(b);
+            let (old0, len) = (reg[b] as usize, cur[b].ws as usize);
+            if new0 > old0 {
+                spill.copy_within(old0..old0 + len, new0);
+            }
+            end = new0;
+        }
+        let mut at = 0usize;
+        for b in 0..nb {
+            at += size(b);
+            self.spill_reg[b + 1] = at as u32;
+        }
+        spill.truncate(total);
+    }
+
+    /// After the pair pass: the entry of each spill word's first set bit.
+    pub(crate) fn index_spill(&mut self) {
+        let nb = self.spill_reg.len().saturating_sub(1);
+        for b in 0..nb {
+            let mut at = self.spill_reg[b];
+            for w in self.spill_word[b] as usize..self.spill_word[b + 1] as usize {
+                self.spill_wpos[w] = at;
+                at += self.spill_bits[w].count_ones();
+            }
+        }
+    }
+
+    /// The spill entry of the slot whose bit is `bit` (zero for a slot not in contact).
+    #[inline(always)]
+    pub(crate) fn spill_entry(&self, bit: u32) -> Spill {
+        let (w, k) = ((bit / 64) as usize, bit % 64);
+        let word = self.spill_bits[w];
+        if word >> k & 1 == 0 {
+            return Spill::default();
+        }
+        let below = (word & ((1u64 << k) - 1)).count_ones();
+        self.spill[(self.spill_wpos[w] + below) as usize]
+    }
 }
 
 /// Names of the stages timed by [`World::stage_times`], in order.
@@ -501,8 +604,14 @@ impl Clone for Scratch {
             carry_bits: cap_clone(&self.carry_bits),
             spill: cap_clone(&self.spill),
             spill_start: cap_clone(&self.spill_start),
+            spill_bits: cap_clone(&self.spill_bits),
+            spill_word: cap_clone(&self.spill_word),
+            spill_wpos: cap_clone(&self.spill_wpos),
+            spill_reg: cap_clone(&self.spill_reg),
+            spill_used: cap_clone(&self.spill_used),
             blk_cur: cap_clone(&self.blk_cur),
             hist_repacks: self.hist_repacks,
+            spill_overflows: self.spill_overflows,
             wall_out: cap_clone(&self.wall_out),
             srev_start: cap_clone(&self.srev_start),
             srev_slot: cap_clone(&self.srev_slot),
@@ -660,8 +769,9 @@ struct PairPart<'a> {
     p0: usize,
     /// First block.
     b0: usize,
-    /// First spill slot (absolute).
+    /// First spill entry and first word of spill bits (absolute).
     s0: usize,
+    sw0: usize,
     /// First wall entry (absolute).
     w0: usize,
     force: &'a mut [V3],
@@ -670,16 +780,18 @@ struct PairPart<'a> {
     bits: &'a mut [u64],
     cur: &'a mut [Cursor],
     spill: &'a mut [Spill],
+    sbits: &'a mut [u64],
     whist: &'a mut [f64],
     wout: &'a mut [V3],
 }
 
-/// Cut a [`PairPart`] before block `at_b`, whose first spill slot is `at_slot` (absolute).
+/// Cut a [`PairPart`] before block `at_b`, whose spill region starts at entry `at_slot`
+/// (absolute) and whose spill bits at word `at_word`.
 fn pp_split<'a>(
     p: PairPart<'a>,
     at_b: usize,
     lists: &Lists,
-    at_slot: usize,
+    (at_slot, at_word): (usize, usize),
     stride: usize,
 ) -> (PairPart<'a>, PairPart<'a>) {
     let at_p = at_b * par::PARTICLE_CHUNK;
@@ -687,6 +799,7 @@ fn pp_split<'a>(
     let h_at = (lists.blk_hist[at_b] - lists.blk_hist[p.b0]) as usize;
     let b_at = (lists.blk_word[at_b] - lists.blk_word[p.b0]) as usize;
     let s_at = at_slot - p.s0;
+    let sw_at = at_word - p.sw0;
     let w_at = lists.wall_start[at_p] as usize - p.w0;
     let (f0, f1) = p.force.split_at_mut(at);
     let (t0, t1) = p.torque.split_at_mut(at);
@@ -694,6 +807,7 @@ fn pp_split<'a>(
     let (bi0, bi1) = p.bits.split_at_mut(b_at);
     let (c0, c1) = p.cur.split_at_mut(at_b - p.b0);
     let (s0, s1) = p.spill.split_at_mut(s_at);
+    let (sb0, sb1) = p.sbits.split_at_mut(sw_at);
     let (wh0, wh1) = p.whist.split_at_mut(w_at * stride);
     let (wo0, wo1) = p.wout.split_at_mut(w_at);
     (
@@ -701,6 +815,7 @@ fn pp_split<'a>(
             p0: p.p0,
             b0: p.b0,
             s0: p.s0,
+            sw0: p.sw0,
             w0: p.w0,
             force: f0,
             torque: t0,
@@ -708,6 +823,7 @@ fn pp_split<'a>(
             bits: bi0,
             cur: c0,
             spill: s0,
+            sbits: sb0,
             whist: wh0,
             wout: wo0,
         },
@@ -715,6 +831,7 @@ fn pp_split<'a>(
             p0: at_p,
             b0: at_b,
             s0: at_slot,
+            sw0: at_word,
             w0: p.w0 + w_at,
             force: f1,
             torque: t1,
@@ -722,6 +839,7 @@ fn pp_split<'a>(
             bits: bi1,
             cur: c1,
             spill: s1,
+            sbits: sb1,
             whist: wh1,
             wout: wo1,
         },
@@ -1138,6 +1256,11 @@ impl World {
         );
         s.spill = Vec::with_capacity(c.pairs as usize);
         s.spill_start = Vec::with_capacity(n.div_ceil(par::PARTICLE_CHUNK) + 2);
+        s.spill_bits = Vec::with_capacity(crate::hist::word_capacity(&c));
+        s.spill_word = Vec::with_capacity(crate::hist::block_capacity(&c) + 1);
+        s.spill_wpos = Vec::with_capacity(crate::hist::word_capacity(&c));
+        s.spill_reg = Vec::with_capacity(crate::hist::block_capacity(&c) + 1);
+        s.spill_used = Vec::with_capacity(crate::hist::block_capacity(&c));
         s.blk_cur = Vec::with_capacity(crate::hist::block_capacity(&c));
         s.wall_out = Vec::with_capacity(c.wall_contacts as usize);
         s.srev_start = Vec::with_capacity(n + 2);
@@ -1420,10 +1543,16 @@ impl World {
         self.stats
     }
     /// Pair passes in which a particle block had more new contacts than its history region
-    /// had room for, so that the regions were laid out again (core/src/hist.rs). Neither the
-    /// bits nor the forces depend on it; it is a measure of the regions' slack.
+    /// or its spill region had room for, so that the regions were laid out again
+    /// (core/src/hist.rs). Neither the bits nor the forces depend on it; it is a measure of
+    /// the regions' slack.
     pub fn history_repacks(&self) -> u64 {
         self.scratch.hist_repacks
+    }
+    /// Of [`World::history_repacks`], the passes in which a block's spill region (its
+    /// contacts with particles of other blocks) was full.
+    pub fn spill_overflows(&self) -> u64 {
+        self.scratch.spill_overflows
     }
     /// Particles removed at outlets so far (exact count).
     pub fn removed_total(&self) -> u64 {
@@ -2202,58 +2331,90 @@ impl World {
     }
 
     /// The spill index of the pair list (see [`Scratch::spill`]): the slots of each particle
-    /// block, and for each particle the slots where it is the partner, in slot order.
+    /// block and their bits' words, for each particle the slots where it is the partner, in
+    /// slot order, and each block's spill region size for the first pass (the slots whose
+    /// pair touches now).
     pub(crate) fn build_reverse(&mut self) {
         let n = self.len();
         let pc = par::PARTICLE_CHUNK;
         let nblocks = n.div_ceil(pc);
         let l = &self.lists;
+        let pos = &self.pos;
+        let radius = &self.radius;
         let s = &mut self.scratch;
         s.spill_start.clear();
+        s.spill_word.clear();
+        s.spill_used.clear();
         s.srev_start.clear();
         // Counts at j + 2, so that entry j + 1 is j's cursor (see the counting sort of
         // `rebuild`); truncated to n + 1 at the end.
         s.srev_start.resize(n + 2, 0);
-        // The partners outside their owner's block, in pair order, block by block.
-        let each_spilled = |f: &mut dyn FnMut(Option<usize>)| {
+        // The partners outside their owner's block, in pair order, block by block (`None`
+        // starts a block), with the owner.
+        let each_spilled = |f: &mut dyn FnMut(Option<(usize, usize)>)| {
             for blk in 0..nblocks {
                 f(None);
-                let (lo, hi) = (blk * pc, (blk + 1) * pc);
-                let (a, b) = (l.pair_start[lo] as usize, l.pair_start[hi.min(n)] as usize);
-                for &j in &l.pair_j[a..b] {
-                    let j = j as usize;
-                    if j < lo || j >= hi {
-                        f(Some(j));
+                let (lo, hi) = (blk * pc, ((blk + 1) * pc).min(n));
+                for i in lo..hi {
+                    let (a, b) = (l.pair_start[i] as usize, l.pair_start[i + 1] as usize);
+                    for &j in &l.pair_j[a..b] {
+                        let j = j as usize;
+                        if j < lo || j >= hi {
+                            f(Some((i, j)));
+                        }
                     }
                 }
             }
         };
-        let mut slots = 0u32;
-        each_spilled(&mut |j| match j {
-            None => s.spill_start.push(slots),
-            Some(j) => {
+        let (mut slots, mut words, mut touching) = (0u32, 0u32, 0u32);
+        let close_block = |s: &mut Scratch, slots: u32, words: &mut u32, touching: &mut u32| {
+            if let Some(&first) = s.spill_start.last() {
+                *words += (slots - first).div_ceil(64);
+                s.spill_used.push(*touching);
+                *touching = 0;
+            }
+        };
+        each_spilled(&mut |p| match p {
+            None => {
+                close_block(s, slots, &mut words, &mut touching);
+                s.spill_start.push(slots);
+                s.spill_word.push(words);
+            }
+            Some((i, j)) => {
                 slots += 1;
                 s.srev_start[j + 2] += 1;
+                let sum = radius[i] + radius[j];
+                touching += ((pos[j] - pos[i]).norm2() < sum * sum) as u32;
             }
         });
+        close_block(s, slots, &mut words, &mut touching);
         s.spill_start.push(slots);
+        s.spill_word.push(words);
         for i in 1..n + 1 {
             s.srev_start[i + 1] += s.srev_start[i];
         }
         s.srev_slot.clear();
         s.srev_slot.resize(slots as usize, 0);
-        let mut slot = 0u32;
-        each_spilled(&mut |j| {
-            if let Some(j) = j {
+        // Each slot as the index of its bit: block `b`'s slots from bit 64 spill_word[b] on.
+        let (mut blk, mut bit) = (0usize, 0u32);
+        each_spilled(&mut |p| match p {
+            None => {
+                bit = 64 * s.spill_word[blk];
+                blk += 1;
+            }
+            Some((_, j)) => {
                 let at = &mut s.srev_start[j + 1];
-                s.srev_slot[*at as usize] = slot;
+                s.srev_slot[*at as usize] = bit;
                 *at += 1;
-                slot += 1;
+                bit += 1;
             }
         });
         s.srev_start.truncate(n + 1);
+        s.spill_bits.clear();
+        s.spill_bits.resize(words as usize, 0);
+        s.spill_wpos.clear();
+        s.spill_wpos.resize(words as usize, 0);
         s.spill.clear();
-        s.spill.resize(slots as usize, Spill::default());
         s.wall_out.clear();
         s.wall_out.resize(self.lists.wall_p.len(), V3::ZERO);
     }
@@ -2437,18 +2598,20 @@ impl World {
         let ext = self.ext_on();
         // Pair pass, over particle blocks: each block sets its particles' base loads, then
         // evaluates its rows (one owner, one contact at a time) and adds every contact to the
-        // block's particles in pair order, or to the pair's spill slot where the partner is in
-        // another block;
+        // block's particles in pair order, or to the block's next spill entry where the
+        // partner is in another block;
         // then its particles' wall contacts, in list order.
+        let nblocks = n.div_ceil(pc);
+        self.scratch.layout_spill(nblocks);
         let mut force = core::mem::take(&mut self.force);
         let mut torque = core::mem::take(&mut self.torque);
         let mut hist = core::mem::take(&mut self.lists.pair_hist);
         let mut bits = core::mem::take(&mut self.lists.touch);
         let mut cur = core::mem::take(&mut self.scratch.blk_cur);
         let mut spill = core::mem::take(&mut self.scratch.spill);
+        let mut sbits = core::mem::take(&mut self.scratch.spill_bits);
         let mut wall_out = core::mem::take(&mut self.scratch.wall_out);
         let mut whist = core::mem::take(&mut self.lists.wall_hist);
-        let nblocks = n.div_ceil(pc);
         cur.clear();
         cur.resize(nblocks, Cursor::default());
         let mut bad_wall = {
@@ -2462,6 +2625,7 @@ impl World {
                 p0: 0,
                 b0: 0,
                 s0: 0,
+                sw0: 0,
                 w0: 0,
                 force: &mut force,
                 torque: &mut torque,
@@ -2469,11 +2633,14 @@ impl World {
                 bits: &mut bits,
                 cur: &mut cur,
                 spill: &mut spill,
+                sbits: &mut sbits,
                 whist: &mut whist,
                 wout: &mut wall_out,
             };
-            let split =
-                |p, mid: usize| pp_split(p, mid, lists, s.spill_start[mid] as usize, stride);
+            let split = |p, mid: usize| {
+                let at = (s.spill_reg[mid] as usize, s.spill_word[mid] as usize);
+                pp_split(p, mid, lists, at, stride)
+            };
             let body = |c: usize, p: PairPart| -> u32 {
                 let p0 = p.p0;
                 let nb = p.force.len();
@@ -2505,6 +2672,7 @@ impl World {
                         force: p.force,
                         torque: p.torque,
                         spill: p.spill,
+                        sbits: p.sbits,
                     },
                     (p.hist, p.bits, cap),
                     cur,
@@ -2532,6 +2700,7 @@ impl World {
             // Regions too small for the contacts that formed: lay them out again and resume the
             // stopped blocks where they stopped, in block order (core/src/hist.rs).
             crate::hist::repack(&mut self.lists, &mut hist, &mut cur);
+            self.scratch.relayout_spill(&mut spill, &cur);
             self.scratch.hist_repacks += 1;
             let this = &*self;
             let lists = &this.lists;
@@ -2549,7 +2718,8 @@ impl World {
                 );
                 let (h0, h1) = (lists.blk_hist[b] as usize, lists.blk_hist[b + 1] as usize);
                 let (u0, u1) = (lists.blk_word[b] as usize, lists.blk_word[b + 1] as usize);
-                let (s0, s1) = (s.spill_start[b] as usize, s.spill_start[b + 1] as usize);
+                let (s0, s1) = (s.spill_reg[b] as usize, s.spill_reg[b + 1] as usize);
+                let (v0, v1) = (s.spill_word[b] as usize, s.spill_word[b + 1] as usize);
                 pairs::pair_block(
                     &model,
                     &inp,
@@ -2560,6 +2730,7 @@ impl World {
                         force: &mut force[p0..p0 + nb],
                         torque: &mut torque[p0..p0 + nb],
                         spill: &mut spill[s0..s1],
+                        sbits: &mut sbits[v0..v1],
                     },
                     (
                         &mut hist[h0 * stride..h1 * stride],
@@ -2594,12 +2765,15 @@ impl World {
         for (b, c) in cur.iter().enumerate() {
             bad_pair = bad_pair.min(c.bad);
             self.lists.blk_used[b] = c.w;
+            self.scratch.spill_used[b] = c.ws;
         }
         let bad = (bad_pair, bad_wall);
         self.lists.pair_hist = hist;
         self.lists.touch = bits;
         self.scratch.blk_cur = cur;
         self.scratch.spill = spill;
+        self.scratch.spill_bits = sbits;
+        self.scratch.index_spill();
         self.lists.wall_hist = whist;
         self.scratch.wall_out = wall_out;
         let t0 = self.toc(t0, 2);
@@ -2627,7 +2801,8 @@ impl World {
                     let i = p.p0 + l;
                     let (mut f, mut t) = (p.force[l], p.torque[l]);
                     for q in s.srev_start[i]..s.srev_start[i + 1] {
-                        let o = &s.spill[s.srev_slot[q as usize] as usize];
+                        // A slot not in contact adds the zero it would have held.
+                        let o = s.spill_entry(s.srev_slot[q as usize]);
                         f -= o.f;
                         t += o.t;
                     }
@@ -2759,6 +2934,81 @@ pub(crate) fn list_walls_of(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A compressed lattice of 3072 spheres (three particle blocks) with scattered velocities:
+    /// most lattice neighbours touch, contacts form and part. Returns the state hash after
+    /// `steps` single steps and the passes whose spill region overflowed. The spill regions of
+    /// the blocks in `starve` are cut to the bare slack before each step, so that they stop
+    /// and resume (`Scratch::relayout_spill`) in almost every pass.
+    fn lattice_run(steps: u32, starve: &[usize]) -> (u64, u64) {
+        let r = 1e-3;
+        let mut cfg = WorldConfig::new(
+            2e-6,
+            V3::new(-0.02, -0.02, -0.02),
+            V3::new(0.02, 0.02, 0.02),
+            r,
+            4000,
+        );
+        cfg.gravity = V3::ZERO;
+        cfg.skin = 0.3e-3;
+        let mut w = World::new(cfg).unwrap();
+        let m = w.add_material(Material::new(5e6, 0.3, 2500.0)).unwrap();
+        let mut k = 0u64;
+        for x in 0..16 {
+            for y in 0..16 {
+                for z in 0..12 {
+                    k += 1;
+                    let jit = |s: u64| ((k.wrapping_mul(s) >> 5) % 1000) as f64 * 1e-3 - 0.5;
+                    let at = V3::new(x as f64, y as f64, z as f64) * (1.95 * r);
+                    w.add_particle(ParticleSpec {
+                        position: at - V3::new(0.015, 0.015, 0.011),
+                        velocity: V3::new(jit(2654435761), jit(40503), jit(97)) * 0.05,
+                        omega: V3::ZERO,
+                        radius: r * (0.985 + 0.03 * jit(7)),
+                        material: m,
+                    })
+                    .unwrap();
+                }
+            }
+        }
+        for _ in 0..steps {
+            for &b in starve {
+                if let Some(u) = w.scratch.spill_used.get_mut(b) {
+                    *u = 0;
+                }
+            }
+            w.step().unwrap();
+        }
+        (w.state_hash(), w.spill_overflows())
+    }
+
+    /// A block whose spill region is full stops before the contact and resumes once the
+    /// regions are laid out again, with the bits of a pass that had room: the two blocks with
+    /// spill slots starved (the entries move back), the second (its entries move forward),
+    /// the first (the second block's entries move back); also with two threads, where the
+    /// other blocks finish in parallel.
+    #[test]
+    fn blocks_out_of_spill_entries_resume_with_the_same_bits() {
+        let (h, none) = lattice_run(120, &[]);
+        assert_eq!(none, 0);
+        for starve in [&[0usize, 1][..], &[1], &[0]] {
+            let (hs, overflows) = lattice_run(120, starve);
+            assert!(
+                overflows >= 100,
+                "{starve:?}: {overflows} passes overflowed"
+            );
+            assert_eq!(hs, h, "{starve:?}");
+        }
+        #[cfg(feature = "rayon")]
+        {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap();
+            assert_eq!(pool.install(|| lattice_run(120, &[0, 1])).0, h);
+            assert_eq!(pool.install(|| lattice_run(120, &[1])).0, h);
+        }
+    }
 
     /// The octree walk gives the order of sorting by interleaved bits (x lowest), for cubes and
     /// for grids that are not powers of two or are long in one direction.
