@@ -222,7 +222,7 @@ pub fn with_workers_awake<R: Send>(f: impl FnOnce() -> R + Send) -> R {
         if let (Some(me), true) = (rayon::current_thread_index(), n > 1) {
             let sync = Spin {
                 done: AtomicBool::new(false),
-                started: AtomicUsize::new(0),
+                taken: AtomicUsize::new(0),
                 total: n - 1,
                 caller: me,
             };
@@ -240,8 +240,8 @@ use core::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 struct Spin {
     /// The loop has returned.
     done: AtomicBool,
-    /// Spinning jobs that have started on a worker of their own.
-    started: AtomicUsize,
+    /// Spinning jobs taken off a deque so far (those that spin and those that return at once).
+    taken: AtomicUsize,
     total: usize,
     /// The worker running the loop.
     caller: usize,
@@ -252,9 +252,16 @@ struct Spin {
 #[cfg(feature = "rayon")]
 fn nest<R: Send>(k: usize, f: impl FnOnce() -> R + Send, sync: &Spin) -> R {
     if k == 0 {
-        let r = f();
-        sync.done.store(true, Ordering::Release);
-        return r;
+        /// Sets `done` when dropped: also when `f` panics, so that the spinners stop and the
+        /// `join`s above pass the panic on instead of waiting for them forever.
+        struct Done<'a>(&'a AtomicBool);
+        impl Drop for Done<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
+        let _done = Done(&sync.done);
+        return f();
     }
     rayon::join(|| nest(k - 1, f, sync), || spin_until(sync)).0
 }
@@ -267,19 +274,24 @@ std::thread_local! {
 
 /// The spinning job of [`with_workers_awake`]: poll for work until the loop is done. Never
 /// runs on the caller's worker (that one would spin inside its own loop), nor twice on one
-/// worker. Until every spinning job has a worker (or for at most a millisecond) it only yields
-/// the core and takes no work, so that it does not take a second spinning job from the deque
-/// before another idle worker could.
+/// worker. Until every spinning job has been taken (or for at most a millisecond) it only
+/// yields the core and takes no work, so that it does not take a second spinning job from the
+/// deque before another idle worker could. (A worker that takes longer than that to wake may
+/// find its job taken and returned by a spinning one: with three or more threads, "one spinner
+/// per other worker" is the usual case, not a guarantee.)
+///
+/// Like any rayon thread waiting for work, a spinner may execute a job that is not the loop's
+/// (when the pool is shared with other work), and `World::run` returns only after it.
 #[cfg(feature = "rayon")]
 fn spin_until(sync: &Spin) {
+    sync.taken.fetch_add(1, Ordering::AcqRel);
     if rayon::current_thread_index() == Some(sync.caller) || SPINNING.with(|s| s.replace(true)) {
         return;
     }
-    sync.started.fetch_add(1, Ordering::AcqRel);
     #[cfg(test)]
     tests::SPINNERS.fetch_add(1, Ordering::SeqCst);
     let t = std::time::Instant::now();
-    while sync.started.load(Ordering::Acquire) < sync.total
+    while sync.taken.load(Ordering::Acquire) < sync.total
         && !sync.done.load(Ordering::Acquire)
         && t.elapsed().as_micros() < 1000
     {
@@ -311,9 +323,11 @@ mod tests {
             let s0 = SPINNERS.load(Ordering::SeqCst);
             let (sum, seen) = pool.install(|| {
                 super::with_workers_awake(|| {
-                    // Wait (bounded) for the other workers to take their spinning jobs.
+                    // Wait (bounded) for a worker to take a spinning job (with two threads the
+                    // one job can only go to the other worker; with more, a late worker's job
+                    // may be returned by a spinning one, see `spin_until`).
                     let t = std::time::Instant::now();
-                    while SPINNERS.load(Ordering::SeqCst) - s0 < threads as u32 - 1
+                    while SPINNERS.load(Ordering::SeqCst) - s0 < (threads > 1) as u32
                         && t.elapsed().as_secs() < 10
                     {
                         std::thread::yield_now();
@@ -326,7 +340,7 @@ mod tests {
             });
             assert_eq!(sum, (0..100_000u64).map(|x| x * x).sum::<u64>());
             assert!(
-                seen >= threads as u32 - 1,
+                seen >= (threads > 1) as u32,
                 "{threads} threads: {seen} spinning workers"
             );
             // Every worker is free again: a job on each of them completes.
@@ -334,5 +348,28 @@ mod tests {
         }
         // Outside any pool: just the call.
         assert_eq!(super::with_workers_awake(|| 7), 7);
+    }
+
+    /// A panic in the loop reaches the caller (the spinners stop) instead of hanging the pool.
+    #[test]
+    fn a_panic_in_the_loop_is_passed_on() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| {
+                    super::with_workers_awake(|| {
+                        std::thread::sleep(std::time::Duration::from_millis(20));
+                        panic!("in the loop");
+                    })
+                })
+            }));
+            let _ = tx.send(r.is_err());
+        });
+        let got = rx.recv_timeout(std::time::Duration::from_secs(20));
+        assert_eq!(got, Ok(true), "the panic did not come back within 20 s");
     }
 }
