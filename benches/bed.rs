@@ -618,6 +618,7 @@ fn main() -> Res<()> {
             let mut w = base.clone();
             let builds0 = w.stats().list_builds;
             let repacks0 = w.history_repacks();
+            let spills0 = w.spill_overflows();
             let c0 = cpu_seconds();
             let (wall_s, r) = with_threads(t, || {
                 let t0 = Instant::now();
@@ -635,7 +636,7 @@ fn main() -> Res<()> {
                 "tsubu scene={name} N={} threads={t} steps={steps} wall_s={wall_s:.3} \
                  cpu_s={cpu_s:.2} particle_steps_per_s={:.4e} ns_per_particle_step={:.1} \
                  contacts_per_particle={:.3} list_pairs_per_particle={:.3} list_builds={} \
-                 history_repacks={} mem_reserved_B_per_particle={:.0} mem_in_use_B_per_particle={:.0} \
+                 history_repacks={} spill_overflows={} mem_reserved_B_per_particle={:.0} mem_in_use_B_per_particle={:.0} \
                  peak_rss_B_per_particle={:.0} hash={hash:016x}",
                 w.len(),
                 np * steps as f64 / wall_s,
@@ -644,6 +645,7 @@ fn main() -> Res<()> {
                 lp as f64 / np,
                 w.stats().list_builds - builds0,
                 w.history_repacks() - repacks0,
+                w.spill_overflows() - spills0,
                 mem_res as f64 / np,
                 mem_used as f64 / np,
                 peak_rss() / np,

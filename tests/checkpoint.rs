@@ -1,6 +1,7 @@
 //! Checkpoints: a restored world continues bit for bit; damaged checkpoints are errors, never
 //! panics.
 
+mod common;
 use proptest::prelude::*;
 use std::path::Path;
 use tsubu::checkpoint::{self, CheckpointError};
@@ -246,6 +247,50 @@ fn non_unit_wall_normal_is_refused() {
     let e = checkpoint::from_str(&retag(head, &v.to_string())).expect_err("must fail");
     let s = e.to_string();
     assert!(s.contains("wall shape"), "{s}");
+}
+
+/// The wall rows of a checkpoint (format 1) start per particle (`wall_start`, each particle's
+/// entries with its index in `wall_p`), as written by the engine that stored them so; the
+/// engine keeps only each particle block's first entry and reads the rows back from `wall_p`,
+/// so entries out of particle order are refused.
+#[test]
+fn wall_rows_are_written_per_particle_and_read_in_order() {
+    let mut w = common::falling_box(tsubu_core::Rolling::ElasticPlastic, 3000, 3000);
+    w.run(170).unwrap();
+    let text = checkpoint::to_string(&w).unwrap();
+    let (head, body) = text.split_once('\n').unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(body.trim_end_matches('\n')).unwrap();
+    let ints = |x: &serde_json::Value| -> Vec<usize> {
+        let a = x.as_array().expect("array");
+        a.iter().map(|e| e.as_u64().unwrap() as usize).collect()
+    };
+    let (starts, p) = (ints(&v["lists"]["wall_start"]), ints(&v["lists"]["wall_p"]));
+    let n = w.len();
+    assert!(
+        n > 2 * 1024 && p.len() > 100,
+        "{n} particles, {} walls",
+        p.len()
+    );
+    assert_eq!(starts.len(), n + 1);
+    assert_eq!(starts[n], p.len());
+    for i in 0..n {
+        assert!(starts[i] <= starts[i + 1]);
+        assert!(
+            p[starts[i]..starts[i + 1]].iter().all(|&q| q == i),
+            "row {i}"
+        );
+    }
+    let mut back = checkpoint::from_str(&text).unwrap();
+    back.run(20).unwrap();
+    w.run(20).unwrap();
+    assert_eq!(back.state_hash(), w.state_hash());
+    // Two entries of different particles swapped: out of order.
+    let wp = v["lists"]["wall_p"].as_array_mut().unwrap();
+    let last = wp.len() - 1;
+    assert_ne!(wp[0], wp[last]);
+    wp.swap(0, last);
+    let e = checkpoint::from_str(&retag(head, &v.to_string())).expect_err("must fail");
+    assert!(e.to_string().contains("wall list"), "{e}");
 }
 
 /// Rewrite a header around a changed body (length and checksum recomputed).

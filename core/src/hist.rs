@@ -109,13 +109,16 @@ impl Cursor {
 }
 
 /// The checkpoint form of [`Lists`]: the history expanded to `stride` values for every pair
-/// (zeros for a pair without a slot), as checkpoints of format 1 hold it.
+/// (zeros for a pair without a slot), and the wall rows' starts per particle, as checkpoints
+/// of format 1 hold them. (The rows are read back from `wall_p` alone, which is in particle
+/// order; `wall_start` is written for the format and for other readers.)
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
 pub(crate) struct ListsRepr {
     pair_start: Vec<u32>,
     pair_j: Vec<u32>,
     pair_hist: Vec<f64>,
+    #[allow(dead_code)]
     wall_start: Vec<u32>,
     wall_p: Vec<u32>,
     wall_w: Vec<u32>,
@@ -138,11 +141,26 @@ impl serde::Serialize for Lists {
                 seq.end()
             }
         }
+        /// Per particle, its first wall entry (and the end), from the entries' particles.
+        struct WallRows<'a>(&'a Lists);
+        impl serde::Serialize for WallRows<'_> {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                let p = &self.0.wall_p;
+                let n = self.0.pair_start.len().saturating_sub(1);
+                let mut k = 0usize;
+                s.collect_seq((0..=n).map(|i| {
+                    while k < p.len() && (p[k] as usize) < i {
+                        k += 1;
+                    }
+                    k as u32
+                }))
+            }
+        }
         let mut st = s.serialize_struct("Lists", 7)?;
         st.serialize_field("pair_start", &self.pair_start)?;
         st.serialize_field("pair_j", &self.pair_j)?;
         st.serialize_field("pair_hist", &Expanded(self))?;
-        st.serialize_field("wall_start", &self.wall_start)?;
+        st.serialize_field("wall_start", &WallRows(self))?;
         st.serialize_field("wall_p", &self.wall_p)?;
         st.serialize_field("wall_w", &self.wall_w)?;
         st.serialize_field("wall_hist", &self.wall_hist)?;
@@ -155,16 +173,17 @@ impl serde::Serialize for Lists {
 #[cfg(feature = "serde")]
 impl From<ListsRepr> for Lists {
     fn from(r: ListsRepr) -> Lists {
-        Lists {
+        let mut l = Lists {
             pair_start: r.pair_start,
             pair_j: r.pair_j,
             pair_hist: r.pair_hist,
-            wall_start: r.wall_start,
             wall_p: r.wall_p,
             wall_w: r.wall_w,
             wall_hist: r.wall_hist,
             ..Lists::default()
-        }
+        };
+        l.wall_blocks_from_entries();
+        l
     }
 }
 

@@ -172,7 +172,7 @@ impl World {
                 self.v(&l.blk_hist);
                 self.v(&l.blk_used);
                 self.v(&l.blk_word);
-                self.v(&l.wall_start);
+                self.v(&l.wall_blk);
                 self.v(&l.wall_p);
                 self.v(&l.wall_w);
                 self.v(&l.wall_hist);
@@ -452,22 +452,19 @@ impl World {
                 }
             }
         }
-        if !rows_ok(&l.wall_start, l.wall_p.len())
+        if !l.walls_ok(n)
             || l.wall_w.len() != l.wall_p.len()
             || l.wall_hist.len() != l.wall_p.len() * stride
             || l.wall_p.len() > cap.wall_contacts as usize
         {
             return Err(corrupt("checkpoint wall list"));
         }
-        for i in 0..n {
-            for k in l.wall_start[i]..l.wall_start[i + 1] {
-                let k = k as usize;
-                if l.wall_p[k] as usize != i || l.wall_w[k] as usize >= self.walls.len() {
-                    return Err(corrupt_at(
-                        "checkpoint wall list indices (value: the wall entry)",
-                        k,
-                    ));
-                }
+        for (k, &w) in l.wall_w.iter().enumerate() {
+            if w as usize >= self.walls.len() {
+                return Err(corrupt_at(
+                    "checkpoint wall list indices (value: the wall entry)",
+                    k,
+                ));
             }
         }
         if l.pair_hist
@@ -538,7 +535,7 @@ impl World {
         reserve(&mut self.removed_log, cap.removal_log as usize);
         let l = &mut self.lists;
         reserve(&mut l.pair_start, np + 1);
-        reserve(&mut l.wall_start, np + 1);
+        reserve(&mut l.wall_blk, np.div_ceil(crate::par::PARTICLE_CHUNK) + 2);
         reserve(&mut l.pair_j, cap.pairs as usize);
         reserve(&mut l.pair_hist, cap.pairs as usize * stride);
         if !l.laid_out() {

@@ -304,7 +304,9 @@ pub(crate) struct Lists {
     pub(crate) blk_word: Vec<u32>,
     /// History values per slot (the world's stride; 0 in the back buffer).
     pub(crate) stride: u32,
-    pub(crate) wall_start: Vec<u32>,
+    /// First wall entry of each particle block (blocks + 1 entries). The entries are in
+    /// particle order (`wall_p` does not decrease), so a particle's row is found in its block.
+    pub(crate) wall_blk: Vec<u32>,
     pub(crate) wall_p: Vec<u32>,
     pub(crate) wall_w: Vec<u32>,
     pub(crate) wall_hist: Vec<f64>,
@@ -329,7 +331,7 @@ impl Lists {
             blk_used: Vec::with_capacity(nb),
             blk_word: Vec::with_capacity(nb + 1),
             stride: stride as u32,
-            wall_start: Vec::with_capacity(n),
+            wall_blk: Vec::with_capacity(nb + 1),
             wall_p: Vec::with_capacity(c.wall_contacts as usize),
             wall_w: Vec::with_capacity(c.wall_contacts as usize),
             wall_hist: Vec::with_capacity(c.wall_contacts as usize * stride),
@@ -338,6 +340,44 @@ impl Lists {
     /// The owner particle of pair entry `k` (`k < pair_j.len()`): the row holding it.
     pub(crate) fn owner(&self, k: usize) -> usize {
         self.pair_start.partition_point(|&s| s as usize <= k) - 1
+    }
+
+    /// The wall entries of particle `i` (`i < n`): `start..end` in `wall_p`.
+    pub(crate) fn wall_row(&self, i: usize) -> (usize, usize) {
+        let b = i / par::PARTICLE_CHUNK;
+        let (lo, hi) = (self.wall_blk[b] as usize, self.wall_blk[b + 1] as usize);
+        let seg = &self.wall_p[lo..hi];
+        (
+            lo + seg.partition_point(|&p| (p as usize) < i),
+            lo + seg.partition_point(|&p| (p as usize) <= i),
+        )
+    }
+
+    /// `wall_blk` made from `wall_p` for the `pair_start.len() - 1` particles of the list
+    /// (where `wall_p` is in particle order, as [`Lists::walls_ok`] checks).
+    pub(crate) fn wall_blocks_from_entries(&mut self) {
+        let n = self.pair_start.len().saturating_sub(1);
+        self.wall_blk.clear();
+        for b in 0..n.div_ceil(par::PARTICLE_CHUNK) {
+            let first = (b * par::PARTICLE_CHUNK) as u32;
+            self.wall_blk
+                .push(self.wall_p.partition_point(|&p| p < first) as u32);
+        }
+        self.wall_blk.push(self.wall_p.len() as u32);
+    }
+
+    /// Whether the wall entries are in particle order, each particle index below `n`, and
+    /// `wall_blk` their blocks' starts.
+    pub(crate) fn walls_ok(&self, n: usize) -> bool {
+        let nb = n.div_ceil(par::PARTICLE_CHUNK);
+        self.wall_p.windows(2).all(|w| w[0] <= w[1])
+            && self.wall_p.last().is_none_or(|&p| (p as usize) < n)
+            && self.wall_blk.len() == nb + 1
+            && (0..nb).all(|b| {
+                let first = (b * par::PARTICLE_CHUNK) as u32;
+                self.wall_blk[b] as usize == self.wall_p.partition_point(|&p| p < first)
+            })
+            && self.wall_blk[nb] as usize == self.wall_p.len()
     }
 
     /// The pair entries with their owners, in list order: `(owner, entry)`.
@@ -356,7 +396,7 @@ impl Lists {
         self.blk_hist.clear();
         self.blk_used.clear();
         self.blk_word.clear();
-        self.wall_start.clear();
+        self.wall_blk.clear();
         self.wall_p.clear();
         self.wall_w.clear();
         self.wall_hist.clear();
@@ -424,14 +464,17 @@ pub(crate) struct Scratch {
 
 impl Scratch {
     /// Size each block's spill region for the pair pass ahead: the entries it wrote in the pass
-    /// before plus slack ([`crate::hist::region_size`]), at most one per spill slot.
+    /// before plus a thirty-second + 8, at most one per spill slot. (The regions are sized
+    /// again before every pass, so the slack covers the contacts of one step; the 10 000 pour
+    /// overflowed in none of its 10 000 steps.)
     pub(crate) fn layout_spill(&mut self, nblocks: usize) {
         self.spill_reg.clear();
         self.spill_reg.push(0);
         let mut at = 0u32;
         for b in 0..nblocks {
             let slots = self.spill_start[b + 1] - self.spill_start[b];
-            at += crate::hist::region_size(slots, self.spill_used[b]);
+            let used = self.spill_used[b];
+            at += slots.min(used + used / 32 + 8);
             self.spill_reg.push(at);
         }
         self.spill.resize(at as usize, Spill::default());
@@ -589,7 +632,7 @@ impl Clone for Lists {
             blk_used: cap_clone(&self.blk_used),
             blk_word: cap_clone(&self.blk_word),
             stride: self.stride,
-            wall_start: cap_clone(&self.wall_start),
+            wall_blk: cap_clone(&self.wall_blk),
             wall_p: cap_clone(&self.wall_p),
             wall_w: cap_clone(&self.wall_w),
             wall_hist: cap_clone(&self.wall_hist),
@@ -800,7 +843,7 @@ fn pp_split<'a>(
     let b_at = (lists.blk_word[at_b] - lists.blk_word[p.b0]) as usize;
     let s_at = at_slot - p.s0;
     let sw_at = at_word - p.sw0;
-    let w_at = lists.wall_start[at_p] as usize - p.w0;
+    let w_at = lists.wall_blk[at_b] as usize - p.w0;
     let (f0, f1) = p.force.split_at_mut(at);
     let (t0, t1) = p.torque.split_at_mut(at);
     let (h0, h1) = p.hist.split_at_mut(h_at * stride);
@@ -1240,7 +1283,7 @@ impl World {
         w.lists.pair_start.push(0);
         w.lists.blk_hist.push(0);
         w.lists.blk_word.push(0);
-        w.lists.wall_start.push(0);
+        w.lists.wall_blk.push(0);
         w.alloc_scratch();
         Ok(w)
     }
@@ -1445,8 +1488,11 @@ impl World {
         }
         let lp = *self.lists.pair_start.last().unwrap_or(&0);
         self.lists.pair_start.push(lp);
-        let lw = *self.lists.wall_start.last().unwrap_or(&0);
-        self.lists.wall_start.push(lw);
+        if self.len() % par::PARTICLE_CHUNK == 1 {
+            // The new particle starts a block (without wall entries).
+            let lw = *self.lists.wall_blk.last().unwrap_or(&0);
+            self.lists.wall_blk.push(lw);
+        }
         self.next_id += 1;
         self.lists_valid = false;
         self.forces_valid = false;
@@ -2087,7 +2133,9 @@ impl World {
             let xi = self.pos[io];
             let ri = self.radius[io];
             back.pair_start.push(back.pair_j.len() as u32);
-            back.wall_start.push(back.wall_p.len() as u32);
+            if p % par::PARTICLE_CHUNK == 0 {
+                back.wall_blk.push(back.wall_p.len() as u32);
+            }
             let c = s.srev_start[io];
             let cc = grid.coords(xi);
             // Same cell, later particles; then the 13 forward cells.
@@ -2179,7 +2227,7 @@ impl World {
                 xi,
                 ri + skin,
                 p as u32,
-                (old.wall_start[io] as usize, old.wall_start[io + 1] as usize),
+                old.wall_row(io),
                 (&old.wall_w, &old.wall_hist),
                 stride,
                 cap_walls,
@@ -2201,7 +2249,7 @@ impl World {
             });
         }
         back.pair_start.push(back.pair_j.len() as u32);
-        back.wall_start.push(back.wall_p.len() as u32);
+        back.wall_blk.push(back.wall_p.len() as u32);
         if self.sqs.on() {
             let perm = core::mem::take(&mut s.perm);
             let cs = core::mem::take(&mut s.cell_start);
@@ -2319,7 +2367,7 @@ impl World {
         }
         core::mem::swap(&mut self.lists.pair_start, &mut s.back.pair_start);
         core::mem::swap(&mut self.lists.pair_j, &mut s.back.pair_j);
-        core::mem::swap(&mut self.lists.wall_start, &mut s.back.wall_start);
+        core::mem::swap(&mut self.lists.wall_blk, &mut s.back.wall_blk);
         core::mem::swap(&mut self.lists.wall_p, &mut s.back.wall_p);
         core::mem::swap(&mut self.lists.wall_w, &mut s.back.wall_w);
         core::mem::swap(&mut self.lists.wall_hist, &mut s.back.wall_hist);
@@ -2540,13 +2588,11 @@ impl World {
         let hl = model.history_len();
         let (lists, s) = (&self.lists, &self.scratch);
         let mut bad_wall = u32::MAX;
-        for l in 0..nb {
-            let i = p0 + l;
-            let (wa, wb) = (
-                lists.wall_start[i] as usize,
-                lists.wall_start[i + 1] as usize,
-            );
-            for k in wa..wb {
+        // The block's entries are its particles' rows, one after the other.
+        for k in w0..w0 + wout.len() {
+            {
+                let i = (lists.wall_p[k] as usize).clamp(p0, p0 + nb - 1);
+                let l = i - p0;
                 let lk = k - w0;
                 let w = lists.wall_w[k] as usize;
                 let h = &mut whist[lk * stride..lk * stride + hl];
@@ -2743,10 +2789,7 @@ impl World {
                     lim,
                 );
                 debug_assert!(!cb.stopped, "a block with a slot per pair stopped");
-                let (w0, w1) = (
-                    lists.wall_start[p0] as usize,
-                    lists.wall_start[p0 + nb] as usize,
-                );
+                let (w0, w1) = (lists.wall_blk[b] as usize, lists.wall_blk[b + 1] as usize);
                 let bw = this.block_walls(
                     p0,
                     nb,
