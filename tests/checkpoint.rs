@@ -284,6 +284,13 @@ fn wall_rows_are_written_per_particle_and_read_in_order() {
     back.run(20).unwrap();
     w.run(20).unwrap();
     assert_eq!(back.state_hash(), w.state_hash());
+    // Rows that disagree with the entries' particles.
+    let mut bad = v.clone();
+    let ws = bad["lists"]["wall_start"].as_array_mut().unwrap();
+    let at = starts.iter().position(|&s| s > 0).unwrap();
+    ws[at] = serde_json::json!(starts[at] - 1);
+    let e = checkpoint::from_str(&retag(head, &bad.to_string())).expect_err("must fail");
+    assert!(e.to_string().contains("wall list"), "{e}");
     // Two entries of different particles swapped: out of order.
     let wp = v["lists"]["wall_p"].as_array_mut().unwrap();
     let last = wp.len() - 1;

@@ -45,30 +45,27 @@ const GOLDEN_BURST: u64 = 0xd6d15270055c6d22;
 
 #[test]
 fn bits_of_full_history_through_repacks_for_1_2_4_threads() {
-    let (mut repacks, mut spills) = (0, 0);
+    let mut repacks = 0;
     for (rolling, golden) in GOLDEN {
-        let (hash, rp, sp) = common::same_for_any_thread_count(|| {
+        let (hash, rp) = common::same_for_any_thread_count(|| {
             let mut w = common::falling_box(rolling, 3000, 3000);
             w.run(400).unwrap();
-            (w.state_hash(), w.history_repacks(), w.spill_overflows())
+            (w.state_hash(), w.history_repacks())
         });
         assert_eq!(hash, golden, "{rolling:?}: got {hash:#018x}");
         repacks += rp;
-        spills += sp;
     }
-
-    let (hash, sp) = common::same_for_any_thread_count(|| {
-        let mut w = common::burst(ExitPolicy::Remove, 1500);
-        w.run(600).unwrap();
-        assert!(w.removed_total() > 30);
-        (w.state_hash(), w.spill_overflows())
-    });
-    assert_eq!(hash, GOLDEN_BURST, "burst: got {hash:#018x}");
-    spills += sp;
-    eprintln!("repacks {repacks} spill overflows {spills}");
     // The regions were outgrown (contacts forming between rebuilds), so the stop-and-resume
     // path is what the goldens check.
     assert!(repacks > 0, "no block outgrew its history region");
+
+    let hash = common::same_for_any_thread_count(|| {
+        let mut w = common::burst(ExitPolicy::Remove, 1500);
+        w.run(600).unwrap();
+        assert!(w.removed_total() > 30);
+        w.state_hash()
+    });
+    assert_eq!(hash, GOLDEN_BURST, "burst: got {hash:#018x}");
 }
 
 /// A checkpoint holds the expanded history; the restored world lays it out anew (a slot for each

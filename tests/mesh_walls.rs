@@ -241,6 +241,35 @@ fn meshes_survive_a_checkpoint_and_are_part_of_the_state_hash() {
     assert_ne!(plain.state_hash(), w.state_hash());
 }
 
+/// A checkpoint written between an addition and the next step (the lists not rebuilt yet)
+/// restores: a mesh added after particles, and a particle added after the mesh, each have a
+/// row in the mesh list (regression: both were refused as "checkpoint mesh list").
+#[test]
+fn a_checkpoint_right_after_an_addition_restores() {
+    let r = 5e-3;
+    let (mut w, rigid) = gravity_world(2e-6, r, pair(0.5, 0.3), 4);
+    w.add_particle(ParticleSpec::at(V3::new(0.0, 0.0, r + 1e-3), r, 0))
+        .unwrap();
+    w.add_mesh(floor_mesh(0.1, 0.0, 8, 3), rigid, WallMotion::default())
+        .unwrap();
+    let restore = |w: &World| {
+        let text = tsubu::checkpoint::to_string(w).unwrap();
+        let back = tsubu::checkpoint::from_str(&text).expect("restores");
+        assert_eq!(back.state_hash(), w.state_hash());
+        back
+    };
+    let mut back = restore(&w);
+    w.run(200).unwrap();
+    back.run(200).unwrap();
+    assert_eq!(back.state_hash(), w.state_hash());
+    w.add_particle(ParticleSpec::at(V3::new(0.03, 0.0, r + 2e-3), r, 0))
+        .unwrap();
+    let mut back = restore(&w);
+    w.run(200).unwrap();
+    back.run(200).unwrap();
+    assert_eq!(back.state_hash(), w.state_hash());
+}
+
 /// A scene whose floor is `floor.stl` in `dir`.
 fn mesh_scene(dir: &std::path::Path, file: &str) -> String {
     let _ = dir;

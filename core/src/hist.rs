@@ -110,15 +110,14 @@ impl Cursor {
 
 /// The checkpoint form of [`Lists`]: the history expanded to `stride` values for every pair
 /// (zeros for a pair without a slot), and the wall rows' starts per particle, as checkpoints
-/// of format 1 hold them. (The rows are read back from `wall_p` alone, which is in particle
-/// order; `wall_start` is written for the format and for other readers.)
+/// of format 1 hold them. (The engine keeps only the blocks' starts, made from `wall_p`; a
+/// `wall_start` that disagrees with `wall_p` makes the restore fail.)
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
 pub(crate) struct ListsRepr {
     pair_start: Vec<u32>,
     pair_j: Vec<u32>,
     pair_hist: Vec<f64>,
-    #[allow(dead_code)]
     wall_start: Vec<u32>,
     wall_p: Vec<u32>,
     wall_w: Vec<u32>,
@@ -182,7 +181,22 @@ impl From<ListsRepr> for Lists {
             wall_hist: r.wall_hist,
             ..Lists::default()
         };
-        l.wall_blocks_from_entries();
+        // The per-particle starts must be those of `wall_p` (in particle order); otherwise the
+        // blocks' starts stay empty, which the restore's check refuses.
+        let n = l.pair_start.len().saturating_sub(1);
+        let mut k = 0usize;
+        let p = &l.wall_p;
+        let rows_agree = r.wall_start.len() == n + 1
+            && (0..=n).all(|i| {
+                while k < p.len() && (p[k] as usize) < i {
+                    k += 1;
+                }
+                r.wall_start[i] as usize == k
+            })
+            && r.wall_start[n] as usize == p.len();
+        if rows_agree {
+            l.wall_blocks_from_entries();
+        }
         l
     }
 }

@@ -452,6 +452,14 @@ impl World {
                 }
             }
         }
+        let out_of_order = (0..l.wall_p.len())
+            .find(|&k| l.wall_p[k] as usize >= n || (k > 0 && l.wall_p[k] < l.wall_p[k - 1]));
+        if let Some(k) = out_of_order {
+            return Err(corrupt_at(
+                "checkpoint wall list indices (value: the wall entry)",
+                k,
+            ));
+        }
         if !l.walls_ok(n)
             || l.wall_w.len() != l.wall_p.len()
             || l.wall_hist.len() != l.wall_p.len() * stride

@@ -1488,6 +1488,10 @@ impl World {
         }
         let lp = *self.lists.pair_start.last().unwrap_or(&0);
         self.lists.pair_start.push(lp);
+        if !self.meshes.walls.is_empty() {
+            let lm = *self.meshes.start.last().unwrap_or(&0);
+            self.meshes.start.push(lm);
+        }
         if self.len() % par::PARTICLE_CHUNK == 1 {
             // The new particle starts a block (without wall entries).
             let lw = *self.lists.wall_blk.last().unwrap_or(&0);
@@ -2591,6 +2595,7 @@ impl World {
         // The block's entries are its particles' rows, one after the other.
         for k in w0..w0 + wout.len() {
             {
+                debug_assert!((p0..p0 + nb).contains(&(lists.wall_p[k] as usize)));
                 let i = (lists.wall_p[k] as usize).clamp(p0, p0 + nb - 1);
                 let l = i - p0;
                 let lk = k - w0;

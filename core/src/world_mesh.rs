@@ -330,6 +330,10 @@ impl World {
         });
         self.meshes.off0.push(V3::ZERO);
         self.meshes.force.push(V3::ZERO);
+        // A row (empty until the next build) for every particle already there, as
+        // `add_particle` adds one for each later particle: the list stays restorable.
+        let last = *self.meshes.start.last().unwrap_or(&0);
+        self.meshes.start.resize(self.len() + 1, last);
         self.lists_valid = false;
         Ok(self.meshes.walls.len() as u32 - 1)
     }
