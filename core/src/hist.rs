@@ -124,6 +124,19 @@ pub(crate) struct ListsRepr {
     wall_hist: Vec<f64>,
 }
 
+/// For each particle `0..=n`, the first wall entry (in `wall_p`, in particle order) whose
+/// particle is not below it: the per-particle row starts of format 1.
+#[cfg(feature = "serde")]
+fn wall_rows(p: &[u32], n: usize) -> impl Iterator<Item = usize> + '_ {
+    let mut k = 0usize;
+    (0..=n).map(move |i| {
+        while k < p.len() && (p[k] as usize) < i {
+            k += 1;
+        }
+        k
+    })
+}
+
 /// Checkpoints are written from borrowed lists, the history expanded as it is streamed (no copy
 /// of the lists, whose buffers are reserved to capacity).
 #[cfg(feature = "serde")]
@@ -144,15 +157,8 @@ impl serde::Serialize for Lists {
         struct WallRows<'a>(&'a Lists);
         impl serde::Serialize for WallRows<'_> {
             fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-                let p = &self.0.wall_p;
                 let n = self.0.pair_start.len().saturating_sub(1);
-                let mut k = 0usize;
-                s.collect_seq((0..=n).map(|i| {
-                    while k < p.len() && (p[k] as usize) < i {
-                        k += 1;
-                    }
-                    k as u32
-                }))
+                s.collect_seq(wall_rows(&self.0.wall_p, n).map(|k| k as u32))
             }
         }
         let mut st = s.serialize_struct("Lists", 7)?;
@@ -184,16 +190,11 @@ impl From<ListsRepr> for Lists {
         // The per-particle starts must be those of `wall_p` (in particle order); otherwise the
         // blocks' starts stay empty, which the restore's check refuses.
         let n = l.pair_start.len().saturating_sub(1);
-        let mut k = 0usize;
-        let p = &l.wall_p;
         let rows_agree = r.wall_start.len() == n + 1
-            && (0..=n).all(|i| {
-                while k < p.len() && (p[k] as usize) < i {
-                    k += 1;
-                }
-                r.wall_start[i] as usize == k
-            })
-            && r.wall_start[n] as usize == p.len();
+            && r.wall_start[n] as usize == l.wall_p.len()
+            && wall_rows(&l.wall_p, n)
+                .zip(&r.wall_start)
+                .all(|(k, &s)| s as usize == k);
         if rows_agree {
             l.wall_blocks_from_entries();
         }
