@@ -380,6 +380,38 @@ impl Lists {
     }
 }
 
+/// Move the blocks' pieces to their new regions in `buf` (`stride` values per slot), in place:
+/// the regions of blocks `0..nb` follow one another, block `b`'s new one of `size(b)` slots;
+/// `pieces(b, new0, size)` gives its pieces, in slot order, as (old start, len, new start) when
+/// its new region starts at `new0`. Every piece must lie in its block's old region and land in
+/// its new one. Pieces that move towards the front go first, in block order, then those that
+/// move back, in reverse: a piece only ever overwrites slots whose pieces have moved already.
+pub(crate) fn move_regions<T: Copy, const P: usize>(
+    buf: &mut [T],
+    stride: usize,
+    nb: usize,
+    size: impl Fn(usize) -> usize,
+    pieces: impl Fn(usize, usize, usize) -> [(usize, usize, usize); P],
+) {
+    let mut new0 = 0usize;
+    for b in 0..nb {
+        for (o, len, n) in pieces(b, new0, size(b)) {
+            if n <= o && len > 0 {
+                buf.copy_within(o * stride..(o + len) * stride, n * stride);
+            }
+        }
+        new0 += size(b);
+    }
+    for b in (0..nb).rev() {
+        new0 -= size(b);
+        for (o, len, n) in pieces(b, new0, size(b)).into_iter().rev() {
+            if n > o && len > 0 {
+                buf.copy_within(o * stride..(o + len) * stride, n * stride);
+            }
+        }
+    }
+}
+
 /// Lay the regions out again after a pair pass in which some blocks stopped (`cur[b].stopped`):
 /// a stopped block's region gets one slot per listed pair, its written slots at the front and
 /// its unread ones at the end (its cursor is updated); the others keep their size. Regions move
@@ -413,26 +445,13 @@ pub(crate) fn repack(l: &mut Lists, hist: &mut Vec<f64>, cur: &mut [Cursor]) {
     if total * stride > hist.len() {
         hist.resize(total * stride, 0.0);
     }
-    // Pieces that move towards the front, in order; then those that move back, in reverse.
-    let mut new0 = 0usize;
-    for b in 0..nb {
-        let size = size_of(l, cur, b);
-        for (o, len, n) in piece(l, cur, b, new0, size) {
-            if n <= o && len > 0 {
-                hist.copy_within(o * stride..(o + len) * stride, n * stride);
-            }
-        }
-        new0 += size;
-    }
-    for b in (0..nb).rev() {
-        let size = size_of(l, cur, b);
-        new0 -= size;
-        for (o, len, n) in piece(l, cur, b, new0, size).into_iter().rev() {
-            if n > o && len > 0 {
-                hist.copy_within(o * stride..(o + len) * stride, n * stride);
-            }
-        }
-    }
+    move_regions(
+        hist,
+        stride,
+        nb,
+        |b| size_of(l, cur, b),
+        |b, new0, size| piece(l, cur, b, new0, size),
+    );
     // New starts and cursors.
     let mut at = 0u32;
     for b in 0..nb {

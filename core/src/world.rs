@@ -437,8 +437,9 @@ pub(crate) struct Scratch {
     /// Each wall contact's force on its particle (the walls' reactions are summed from them).
     pub(crate) wall_out: Vec<V3>,
     /// Per particle, the spill slots where it is the partner (`srev_start`, n + 1 entries;
-    /// `srev_slot`, in increasing slot order, each as its bit's index in `spill_bits`). During a rebuild (which makes them again at
-    /// its end) they are its scratch: see `World::rebuild_lists`.
+    /// `srev_slot`, in increasing slot order, each as its bit's index in `spill_bits`). During
+    /// a rebuild (which makes them again at its end) they are its scratch: see
+    /// `World::rebuild_lists`.
     pub(crate) srev_start: Vec<u32>,
     pub(crate) srev_slot: Vec<u32>,
     /// Storage rank of each grid cell (by linear cell index): cells are stored in Morton
@@ -501,25 +502,9 @@ impl Scratch {
             spill.resize(total, Spill::default());
         }
         let reg = &self.spill_reg;
-        // Entries that move towards the front, in block order; then those that move back, in
-        // reverse (neither overwrites entries not moved yet).
-        let mut new0 = 0usize;
-        for b in 0..nb {
-            let (old0, len) = (reg[b] as usize, cur[b].ws as usize);
-            if new0 < old0 {
-                spill.copy_within(old0..old0 + len, new0);
-            }
-            new0 += size(b);
-        }
-        let mut end = total;
-        for b in (0..nb).rev() {
-            let new0 = end - size(b);
-            let (old0, len) = (reg[b] as usize, cur[b].ws as usize);
-            if new0 > old0 {
-                spill.copy_within(old0..old0 + len, new0);
-            }
-            end = new0;
-        }
+        crate::hist::move_regions(spill, 1, nb, size, |b, new0, _| {
+            [(reg[b] as usize, cur[b].ws as usize, new0)]
+        });
         let mut at = 0usize;
         for b in 0..nb {
             at += size(b);
@@ -2594,40 +2579,38 @@ impl World {
         let mut bad_wall = u32::MAX;
         // The block's entries are its particles' rows, one after the other.
         for k in w0..w0 + wout.len() {
-            {
-                debug_assert!((p0..p0 + nb).contains(&(lists.wall_p[k] as usize)));
-                let i = (lists.wall_p[k] as usize).clamp(p0, p0 + nb - 1);
-                let l = i - p0;
-                let lk = k - w0;
-                let w = lists.wall_w[k] as usize;
-                let h = &mut whist[lk * stride..lk * stride + hl];
-                let off = s.wall_offset[w];
-                let (f, t) = match self.wall_geom(i, w, off) {
-                    None => {
-                        for x in h.iter_mut() {
-                            *x = 0.0;
-                        }
-                        (V3::ZERO, V3::ZERO)
+            debug_assert!((p0..p0 + nb).contains(&(lists.wall_p[k] as usize)));
+            let i = (lists.wall_p[k] as usize).clamp(p0, p0 + nb - 1);
+            let l = i - p0;
+            let lk = k - w0;
+            let w = lists.wall_w[k] as usize;
+            let h = &mut whist[lk * stride..lk * stride + hl];
+            let off = s.wall_offset[w];
+            let (f, t) = match self.wall_geom(i, w, off) {
+                None => {
+                    for x in h.iter_mut() {
+                        *x = 0.0;
                     }
-                    Some((gm, a)) => {
-                        if gm.delta > lim * self.radius[i] && bad_wall == u32::MAX {
-                            bad_wall = k as u32;
-                        }
-                        let nn = gm.n;
-                        let (vi, wi) = (self.vel[i], self.omega[i]);
-                        let vp = vi + wi.cross(nn * a);
-                        let vw = s.wall_velocity[w];
-                        let c = self
-                            .materials
-                            .coeffs(self.material[i], self.walls[w].material);
-                        let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
-                        (o.force, nn.cross(o.force) * a + o.roll)
+                    (V3::ZERO, V3::ZERO)
+                }
+                Some((gm, a)) => {
+                    if gm.delta > lim * self.radius[i] && bad_wall == u32::MAX {
+                        bad_wall = k as u32;
                     }
-                };
-                force[l] += f;
-                torque[l] += t;
-                wout[lk] = f;
-            }
+                    let nn = gm.n;
+                    let (vi, wi) = (self.vel[i], self.omega[i]);
+                    let vp = vi + wi.cross(nn * a);
+                    let vw = s.wall_velocity[w];
+                    let c = self
+                        .materials
+                        .coeffs(self.material[i], self.walls[w].material);
+                    let o = contact_force(model, c, &gm, vw - vp, wi, h, dt_hist);
+                    (o.force, nn.cross(o.force) * a + o.roll)
+                }
+            };
+            force[l] += f;
+            torque[l] += t;
+            wout[lk] = f;
         }
         bad_wall
     }
