@@ -17,7 +17,8 @@
 //! cached bed), `TSUBU_BENCH_STAGES=1` (one more run per thread count with per-stage timing),
 //! `TSUBU_BENCH_LIGGGHTS=1` (after each thread count, run `../shared/bench/liggghts/run.sh SCENE
 //! N RANKS` with as many ranks as threads and print the ratio; another value is taken as the
-//! path of `run.sh`).
+//! path of `run.sh`), `TSUBU_BENCH_ISA` (baseline | avx2 | avx512: the highest instruction set
+//! of the pair kernel, default the best the processor has; the bits are the same).
 //!
 //! Bed (scene a): d = 2 mm, ρ = 2500 kg/m³, E = 5e6 Pa, ν = 0.3, e = 0.9, μ = 0.5, Hertz-Mindlin
 //! with tangential history (unclipped damping, as LIGGGHTS), dt = 1e-5 s, skin 0.5 mm, gravity −z
@@ -55,6 +56,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use tsubu_core::insert::{fill_lattice, InitialVelocity, Region, SizeDistribution};
+use tsubu_core::simd::Isa;
 use tsubu_core::{
     ContactModel, Material, PairProps, ParticleSpec, Rolling, Wall, WallMotion, WallShape, World,
     WorldConfig, V3,
@@ -610,6 +612,15 @@ fn main() -> Res<()> {
         );
         base.run(WARMUP)?;
     }
+    base.set_isa_limit(match std::env::var("TSUBU_BENCH_ISA").as_deref() {
+        Err(_) => None,
+        Ok("baseline") => Some(Isa::Baseline),
+        Ok("avx2") => Some(Isa::Avx2),
+        Ok("avx512") => Some(Isa::Avx512),
+        Ok(other) => {
+            return Err(format!("TSUBU_BENCH_ISA: baseline, avx2 or avx512, not {other}").into())
+        }
+    });
     let np = base.len() as f64;
     let mut results: Vec<Measurement> = Vec::new();
     for &t in &threads {
@@ -633,12 +644,13 @@ fn main() -> Res<()> {
             let (_, mem_used) = w.memory_bytes();
             let (lp, _) = w.list_lengths();
             println!(
-                "tsubu scene={name} N={} threads={t} steps={steps} wall_s={wall_s:.3} \
+                "tsubu scene={name} N={} threads={t} isa={} steps={steps} wall_s={wall_s:.3} \
                  cpu_s={cpu_s:.2} particle_steps_per_s={:.4e} ns_per_particle_step={:.1} \
                  contacts_per_particle={:.3} list_pairs_per_particle={:.3} list_builds={} \
                  history_repacks={} spill_overflows={} mem_reserved_B_per_particle={:.0} mem_in_use_B_per_particle={:.0} \
                  peak_rss_B_per_particle={:.0} hash={hash:016x}",
                 w.len(),
+                w.isa().name(),
                 np * steps as f64 / wall_s,
                 wall_s * 1e9 / (np * steps as f64),
                 contacts_per_particle(&w),

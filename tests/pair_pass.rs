@@ -6,6 +6,7 @@
 //! state hash is also a golden (a dense scene: the summation order of every force shows in it)
 //! and the same for 1, 2 and 4 threads; so is the same cloud under every contact model.
 use tsubu_core::insert::{fill_random, FractionBasis, InitialVelocity, Region, SizeDistribution};
+use tsubu_core::simd::Isa;
 use tsubu_core::*;
 
 const PROPS: PairProps = PairProps {
@@ -242,27 +243,39 @@ fn every_contact_model_keeps_its_golden() {
             0x44f48cae0b8ef1af,
         ),
     ];
+    // Every instruction set the pair kernel is compiled for and this processor has (the
+    // baseline always; AVX2 and AVX-512 on x86-64 processors with them) gives the golden.
+    let isas: Vec<Isa> = [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+        .into_iter()
+        .filter(|i| i.supported() == *i)
+        .collect();
+    println!("instruction sets tested: {isas:?}");
     let mut got = Vec::new();
     for (name, model, pp, two, _) in cases {
-        let mut w = converge(cloud_with(3000, 2e-6, model, pp, two));
-        let mut most = 0.0f64;
-        for _ in 0..6 {
-            w.run(250).unwrap();
-            most = most.max(w.contact_count() as f64 / w.len() as f64);
+        for &isa in &isas {
+            let mut w = converge(cloud_with(3000, 2e-6, model, pp, two));
+            w.set_isa_limit(Some(isa));
+            assert_eq!(w.isa(), isa);
+            let mut most = 0.0f64;
+            for _ in 0..6 {
+                w.run(250).unwrap();
+                most = most.max(w.contact_count() as f64 / w.len() as f64);
+            }
+            got.push((name, isa, w.state_hash(), most));
         }
-        got.push((name, w.state_hash(), most));
     }
-    for (name, h, most) in &got {
-        println!("{name}: {h:#018x}, at most {most:.2} pair contacts per particle");
+    for (name, isa, h, most) in &got {
+        println!("{name} ({isa:?}): {h:#018x}, at most {most:.2} pair contacts per particle");
     }
-    for ((name, h, most), case) in got.iter().zip(cases.iter()) {
+    for (name, isa, h, most) in &got {
+        let case = cases.iter().find(|c| c.0 == *name).unwrap();
         // Dense: most particles touch others, many across blocks, so the order of their sums
         // shows in the hash.
         assert!(
             *most > 0.9,
             "{name}: only {most:.2} pair contacts per particle"
         );
-        assert_eq!(*h, case.4, "{name}: golden moved: got {h:#018x}");
+        assert_eq!(*h, case.4, "{name} ({isa:?}): golden moved: got {h:#018x}");
     }
 }
 

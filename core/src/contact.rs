@@ -357,15 +357,17 @@ pub fn contact_force(
 }
 
 /// The particle-particle kernel of the pair pass (`pairs::pair_block`): one particle block's
-/// rows, one owner and one contact at a time. Each contact performs exactly the IEEE operations
-/// of the scalar path (`pair_geom` + [`contact_force`]) in the same order and without fused
-/// multiply-add, with the model's branches taken per contact (they are the same for every
-/// contact, so they predict perfectly); the bits are those of the scalar path.
+/// rows, screened one owner and one pair at a time; the contacts queued and evaluated
+/// [`pairs::LANES`] at a time in SIMD lanes. Each lane performs exactly the IEEE operations of
+/// the scalar path (`pair_geom` + [`contact_force`]) in the same order and without fused
+/// multiply-add; the bits are those of the scalar path, on every instruction set
+/// ([`crate::simd`]).
 pub(crate) mod pairs {
     use super::{hooke_kn, Cohesion, ContactModel, Damping, NormalModel, Rolling, Tangential};
     use crate::hist::{bit, Cursor};
-    use crate::material::MaterialTable;
+    use crate::material::{MaterialTable, PairCoeffs};
     use crate::math;
+    use crate::simd::Isa;
     use crate::vec3::V3;
     use crate::world::Spill;
 
@@ -420,205 +422,468 @@ pub(crate) mod pairs {
         pub(crate) sbits: &'a mut [u64],
     }
 
-    /// [`super::reproject`] of one history vector, without its `V3` temporaries.
-    #[inline(always)]
-    fn reproject1(h: [f64; 3], n: [f64; 3]) -> [f64; 3] {
-        let [hx, hy, hz] = h;
-        let [nx, ny, nz] = n;
-        let m2 = hx * hx + hy * hy + hz * hz;
-        let hn = hx * nx + hy * ny + hz * nz;
-        let px = hx - nx * hn;
-        let py = hy - ny * hn;
-        let pz = hz - nz * hn;
-        let p2 = px * px + py * py + pz * pz;
-        if m2 == 0.0 {
-            return h;
+    /// Contacts evaluated together, one per SIMD lane (8 doubles: one AVX-512 register).
+    pub(crate) const LANES: usize = 8;
+    type Ln = [f64; LANES];
+
+    /// Up to [`LANES`] contacts of one block, queued in pair order: where their results go,
+    /// their inputs, and (after [`compute`]) their results. Lanes past `n` hold the inputs of
+    /// earlier contacts (or the harmless contact [`Batch::new`] starts with), so every lane
+    /// computes finite values and raises no floating-point exception.
+    struct Batch {
+        n: usize,
+        /// Pair index.
+        k: [u32; LANES],
+        /// Owner, block-local.
+        li: [u32; LANES],
+        /// Partner, block-local, or (`ext`) the contact's spill entry.
+        to: [u32; LANES],
+        ext: [bool; LANES],
+        /// History slot the contact writes.
+        w: [u32; LANES],
+        d: [Ln; 3],
+        ri: Ln,
+        rj: Ln,
+        mi: Ln,
+        mj: Ln,
+        vi: [Ln; 3],
+        vj: [Ln; 3],
+        wi: [Ln; 3],
+        wj: [Ln; 3],
+        /// Tangential and rolling history: old values in, new values out.
+        ht: [Ln; 3],
+        hr: [Ln; 3],
+        /// Pair coefficients: E*, G*, damping, friction, rolling friction, rolling damping,
+        /// cohesion, k_t/k_n.
+        c: [Ln; 8],
+        f: [Ln; 3],
+        ti: [Ln; 3],
+        tj: [Ln; 3],
+        bad: [bool; LANES],
+    }
+
+    impl Batch {
+        fn new(c: &PairCoeffs) -> Batch {
+            let z = [0.0; LANES];
+            let one = [1.0; LANES];
+            let cs = [
+                c.e_star,
+                c.g_star,
+                c.damp,
+                c.friction,
+                c.rolling_friction,
+                c.rolling_damping,
+                c.cohesion,
+                c.kt_over_kn,
+            ];
+            Batch {
+                n: 0,
+                k: [0; LANES],
+                li: [0; LANES],
+                to: [0; LANES],
+                ext: [false; LANES],
+                w: [0; LANES],
+                // Two unit spheres of unit mass, 1.5 apart.
+                d: [z, z, [1.5; LANES]],
+                ri: one,
+                rj: one,
+                mi: one,
+                mj: one,
+                vi: [z; 3],
+                vj: [z; 3],
+                wi: [z; 3],
+                wj: [z; 3],
+                ht: [z; 3],
+                hr: [z; 3],
+                c: cs.map(|x| [x; LANES]),
+                f: [z; 3],
+                ti: [z; 3],
+                tj: [z; 3],
+                bad: [false; LANES],
+            }
         }
-        if p2 > 0.0 {
-            let s = vsqrt(m2 / p2);
-            [px * s, py * s, pz * s]
-        } else {
-            [0.0; 3]
+
+        #[inline(always)]
+        fn set_coeffs(&mut self, q: usize, c: &PairCoeffs) {
+            let cs = [
+                c.e_star,
+                c.g_star,
+                c.damp,
+                c.friction,
+                c.rolling_friction,
+                c.rolling_damping,
+                c.cohesion,
+                c.kt_over_kn,
+            ];
+            for (a, x) in self.c.iter_mut().zip(cs) {
+                a[q] = x;
+            }
         }
     }
 
-    /// One contact of [`pair_block`]: the IEEE operations of the scalar path
-    /// (`World::pair_geom` + [`super::contact_force`]) in the same order, without its generic
-    /// geometry and output structs (so the same bits). Returns the force on the owner `i`, the
-    /// torques on `i` and `j`, and whether the overlap exceeds the limit; the history values are
-    /// updated in place.
+    /// Lane-wise [`super::reproject`] of `h` in place (divisors replaced where the quotient is
+    /// discarded, so that no lane raises an exception).
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn contact1(
-        model: &ContactModel,
-        c: &crate::material::PairCoeffs,
-        d: V3,
-        (ri, rj, mi, mj): (f64, f64, f64, f64),
-        (vi, vj, wi, wj): (V3, V3, V3, V3),
-        ht: &mut [f64; 3],
-        hr: &mut [f64; 3],
-        dt_hist: f64,
-        lim: f64,
-    ) -> (V3, V3, V3, bool) {
-        let (dx, dy, dz) = (d.x, d.y, d.z);
-        let sum = ri + rj;
-        let d2 = dx * dx + dy * dy + dz * dz;
-        let dist = vsqrt(d2);
-        let pos = dist > 0.0;
-        let inv = 1.0 / sel(pos, dist, 1.0);
-        let nx = sel(pos, dx * inv, 0.0);
-        let ny = sel(pos, dy * inv, 0.0);
-        let nz = sel(pos, dz * inv, 1.0);
-        let delta = sum - dist;
-        let ai = ri - 0.5 * delta;
-        let aj = rj - 0.5 * delta;
-        let bad = delta > lim * math::min(ri, rj);
-        let (ax, ay, az) = (nx * ai, ny * ai, nz * ai);
-        let naj = -aj;
-        let (bx, by, bz) = (nx * naj, ny * naj, nz * naj);
-        let vix = vi.x + (wi.y * az - wi.z * ay);
-        let viy = vi.y + (wi.z * ax - wi.x * az);
-        let viz = vi.z + (wi.x * ay - wi.y * ax);
-        let vjx = vj.x + (wj.y * bz - wj.z * by);
-        let vjy = vj.y + (wj.z * bx - wj.x * bz);
-        let vjz = vj.z + (wj.x * by - wj.y * bx);
-        let (vrx, vry, vrz) = (vjx - vix, vjy - viy, vjz - viz);
-        let r_star = ri * rj / sum;
-        let m_star = mi * mj / (mi + mj);
-        let vn = vrx * nx + vry * ny + vrz * nz;
-        let (kn, gn, kt, gt) = match model.normal {
+    fn reproject(h: &mut [Ln; 3], n: &[Ln; 3]) {
+        for l in 0..LANES {
+            let (hx, hy, hz) = (h[0][l], h[1][l], h[2][l]);
+            let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+            let m2 = hx * hx + hy * hy + hz * hz;
+            let hn = hx * nx + hy * ny + hz * nz;
+            let px = hx - nx * hn;
+            let py = hy - ny * hn;
+            let pz = hz - nz * hn;
+            let p2 = px * px + py * py + pz * pz;
+            let keep = m2 == 0.0;
+            let pos = p2 > 0.0;
+            let s = vsqrt(m2 / sel(pos, p2, 1.0));
+            h[0][l] = sel(keep, hx, sel(pos, px * s, 0.0));
+            h[1][l] = sel(keep, hy, sel(pos, py * s, 0.0));
+            h[2][l] = sel(keep, hz, sel(pos, pz * s, 0.0));
+        }
+    }
+
+    /// The contact law on every lane of `b`: the IEEE operations of the scalar path
+    /// (`World::pair_geom` + [`super::contact_force`]) in the same order, as stage loops without
+    /// branches (the model's choices are taken once per stage), so that the compiler can run
+    /// each stage on all lanes at once. Fills `f` (force on the owner), `ti`, `tj` (torques on
+    /// owner and partner), `bad` (overlap beyond `lim` times the smaller radius) and the new
+    /// history.
+    #[inline(always)]
+    fn compute(model: &ContactModel, b: &mut Batch, dt_hist: f64, lim: f64) {
+        let z = [0.0; LANES];
+        let (mut n, mut delta, mut d2, mut dist) = ([z; 3], z, z, z);
+        let (mut ai, mut aj, mut vr, mut vn) = (z, z, [z; 3], z);
+        let (mut rs, mut ms) = (z, z);
+        for l in 0..LANES {
+            let (dx, dy, dz) = (b.d[0][l], b.d[1][l], b.d[2][l]);
+            let (ri, rj, mi, mj) = (b.ri[l], b.rj[l], b.mi[l], b.mj[l]);
+            let sum = ri + rj;
+            let q2 = dx * dx + dy * dy + dz * dz;
+            let ds = vsqrt(q2);
+            let pos = ds > 0.0;
+            let inv = 1.0 / sel(pos, ds, 1.0);
+            let nx = sel(pos, dx * inv, 0.0);
+            let ny = sel(pos, dy * inv, 0.0);
+            let nz = sel(pos, dz * inv, 1.0);
+            let de = sum - ds;
+            let a = ri - 0.5 * de;
+            let c = rj - 0.5 * de;
+            b.bad[l] = de > lim * math::min(ri, rj);
+            let (ax, ay, az) = (nx * a, ny * a, nz * a);
+            let nc = -c;
+            let (bx, by, bz) = (nx * nc, ny * nc, nz * nc);
+            let (wix, wiy, wiz) = (b.wi[0][l], b.wi[1][l], b.wi[2][l]);
+            let (wjx, wjy, wjz) = (b.wj[0][l], b.wj[1][l], b.wj[2][l]);
+            let vix = b.vi[0][l] + (wiy * az - wiz * ay);
+            let viy = b.vi[1][l] + (wiz * ax - wix * az);
+            let viz = b.vi[2][l] + (wix * ay - wiy * ax);
+            let vjx = b.vj[0][l] + (wjy * bz - wjz * by);
+            let vjy = b.vj[1][l] + (wjz * bx - wjx * bz);
+            let vjz = b.vj[2][l] + (wjx * by - wjy * bx);
+            let (vrx, vry, vrz) = (vjx - vix, vjy - viy, vjz - viz);
+            rs[l] = ri * rj / sum;
+            ms[l] = mi * mj / (mi + mj);
+            vn[l] = vrx * nx + vry * ny + vrz * nz;
+            (n[0][l], n[1][l], n[2][l]) = (nx, ny, nz);
+            (vr[0][l], vr[1][l], vr[2][l]) = (vrx, vry, vrz);
+            (delta[l], d2[l], dist[l], ai[l], aj[l]) = (de, q2, ds, a, c);
+        }
+        let [es, gs, damp, fric, rf, rd, coh, ktkn] = &b.c;
+        let (mut kn, mut gn, mut kt, mut gt) = (z, z, z, z);
+        match model.normal {
             NormalModel::Hertz => {
-                let sq = vsqrt(math::max(0.0, r_star * delta));
-                let es = c.e_star;
-                let kn = (4.0 / 3.0) * es * sq;
-                let sn = 2.0 * es * sq;
-                let st = 8.0 * c.g_star * sq;
-                let gn = c.damp * vsqrt(sn * m_star);
-                let gt = c.damp * vsqrt(st * m_star);
-                (kn, gn, st, gt)
+                for l in 0..LANES {
+                    let sq = vsqrt(math::max(0.0, rs[l] * delta[l]));
+                    kn[l] = (4.0 / 3.0) * es[l] * sq;
+                    let sn = 2.0 * es[l] * sq;
+                    let st = 8.0 * gs[l] * sq;
+                    gn[l] = damp[l] * vsqrt(sn * ms[l]);
+                    gt[l] = damp[l] * vsqrt(st * ms[l]);
+                    kt[l] = st;
+                }
             }
             NormalModel::Hooke { stiffness } => {
-                let kn = hooke_kn(stiffness, c.e_star, r_star, m_star);
-                let kt = c.kt_over_kn * kn;
-                (
-                    kn,
-                    c.damp * vsqrt(kn * m_star),
-                    kt,
-                    c.damp * vsqrt(kt * m_star),
-                )
+                for l in 0..LANES {
+                    let k = hooke_kn(stiffness, es[l], rs[l], ms[l]);
+                    let t = ktkn[l] * k;
+                    kn[l] = k;
+                    kt[l] = t;
+                    gn[l] = damp[l] * vsqrt(k * ms[l]);
+                    gt[l] = damp[l] * vsqrt(t * ms[l]);
+                }
             }
-        };
-        let f = kn * delta - gn * vn;
-        let fn_mag = if model.damping == Damping::Clipped && f < 0.0 {
-            0.0
-        } else {
-            f
-        };
-        let nf = -fn_mag;
-        let (mut fx, mut fy, mut fz) = (nx * nf, ny * nf, nz * nf);
+        }
+        let clip = model.damping == Damping::Clipped;
+        let mut fnm = z;
+        let mut f = [z; 3];
+        for l in 0..LANES {
+            let x = kn[l] * delta[l] - gn[l] * vn[l];
+            let m = sel(clip & (x < 0.0), 0.0, x);
+            let nf = -m;
+            fnm[l] = m;
+            f[0][l] = n[0][l] * nf;
+            f[1][l] = n[1][l] * nf;
+            f[2][l] = n[2][l] * nf;
+        }
         if model.cohesion == Cohesion::Sjkr {
-            let x = (d2 + ri * ri - rj * rj) / (2.0 * sel(dist > 0.0, dist, 1.0));
-            let area = sel(dist > 0.0, math::PI * math::max(0.0, ri * ri - x * x), 0.0);
-            let ca = c.cohesion * area;
-            fx += nx * ca;
-            fy += ny * ca;
-            fz += nz * ca;
+            for l in 0..LANES {
+                let (ri, rj, ds) = (b.ri[l], b.rj[l], dist[l]);
+                let pos = ds > 0.0;
+                let x = (d2[l] + ri * ri - rj * rj) / (2.0 * sel(pos, ds, 1.0));
+                let area = sel(pos, math::PI * math::max(0.0, ri * ri - x * x), 0.0);
+                let ca = coh[l] * area;
+                f[0][l] += n[0][l] * ca;
+                f[1][l] += n[1][l] * ca;
+                f[2][l] += n[2][l] * ca;
+            }
         }
         if model.tangential == Tangential::History {
-            let h = reproject1(*ht, [nx, ny, nz]);
-            let cap = c.friction * fn_mag.abs();
-            let vtx = vrx - nx * vn;
-            let vty = vry - ny * vn;
-            let vtz = vrz - nz * vn;
-            let xx = h[0] + vtx * dt_hist;
-            let xy = h[1] + vty * dt_hist;
-            let xz = h[2] + vtz * dt_hist;
-            let tx = xx * kt + vtx * gt;
-            let ty = xy * kt + vty * gt;
-            let tz = xz * kt + vtz * gt;
-            let ft2 = tx * tx + ty * ty + tz * tz;
-            if ft2 > cap * cap && ft2 > 0.0 {
-                let s = cap / vsqrt(ft2);
-                let ikt = 1.0 / sel(kt > 0.0, kt, 1.0);
+            reproject(&mut b.ht, &n);
+            for l in 0..LANES {
+                let cap = fric[l] * fnm[l].abs();
+                let (nx, ny, nz, v) = (n[0][l], n[1][l], n[2][l], vn[l]);
+                let vtx = vr[0][l] - nx * v;
+                let vty = vr[1][l] - ny * v;
+                let vtz = vr[2][l] - nz * v;
+                let xx = b.ht[0][l] + vtx * dt_hist;
+                let xy = b.ht[1][l] + vty * dt_hist;
+                let xz = b.ht[2][l] + vtz * dt_hist;
+                let tx = xx * kt[l] + vtx * gt[l];
+                let ty = xy * kt[l] + vty * gt[l];
+                let tz = xz * kt[l] + vtz * gt[l];
+                let ft2 = tx * tx + ty * ty + tz * tz;
+                let slide = (ft2 > cap * cap) & (ft2 > 0.0);
+                let s = cap / vsqrt(sel(slide, ft2, 1.0));
+                let ikt = 1.0 / sel(kt[l] > 0.0, kt[l], 1.0);
                 let (sx, sy, sz) = (tx * s, ty * s, tz * s);
-                *ht = [sx * ikt, sy * ikt, sz * ikt];
-                fx += sx;
-                fy += sy;
-                fz += sz;
-            } else {
-                *ht = [xx, xy, xz];
-                fx += tx;
-                fy += ty;
-                fz += tz;
+                b.ht[0][l] = sel(slide, sx * ikt, xx);
+                b.ht[1][l] = sel(slide, sy * ikt, xy);
+                b.ht[2][l] = sel(slide, sz * ikt, xz);
+                f[0][l] += sel(slide, sx, tx);
+                f[1][l] += sel(slide, sy, ty);
+                f[2][l] += sel(slide, sz, tz);
             }
         }
-        let (mut rx, mut ry, mut rz) = match model.rolling {
-            Rolling::None => (0.0, 0.0, 0.0),
+        let mut roll = [z; 3];
+        match model.rolling {
+            Rolling::None => {}
             Rolling::ConstantTorque => {
-                let wrx = wi.x - wj.x;
-                let wry = wi.y - wj.y;
-                let wrz = wi.z - wj.z;
-                let wn = wrx * nx + wry * ny + wrz * nz;
-                let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
-                let w2 = tx * tx + ty * ty + tz * tz;
-                if w2 > 0.0 {
-                    let coef = -c.rolling_friction * r_star * fn_mag.abs() / vsqrt(w2);
-                    (tx * coef, ty * coef, tz * coef)
-                } else {
-                    (0.0, 0.0, 0.0)
+                for l in 0..LANES {
+                    let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+                    let wrx = b.wi[0][l] - b.wj[0][l];
+                    let wry = b.wi[1][l] - b.wj[1][l];
+                    let wrz = b.wi[2][l] - b.wj[2][l];
+                    let wn = wrx * nx + wry * ny + wrz * nz;
+                    let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
+                    let w2 = tx * tx + ty * ty + tz * tz;
+                    let on = w2 > 0.0;
+                    let coef = -rf[l] * rs[l] * fnm[l].abs() / vsqrt(sel(on, w2, 1.0));
+                    roll[0][l] = sel(on, tx * coef, 0.0);
+                    roll[1][l] = sel(on, ty * coef, 0.0);
+                    roll[2][l] = sel(on, tz * coef, 0.0);
                 }
             }
             Rolling::ElasticPlastic => {
-                let h = reproject1(*hr, [nx, ny, nz]);
-                let wrx = wi.x - wj.x;
-                let wry = wi.y - wj.y;
-                let wrz = wi.z - wj.z;
-                let wn = wrx * nx + wry * ny + wrz * nz;
-                let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
-                let (rf, rs) = (c.rolling_friction, r_star);
-                let kr = 2.25 * kn * rf * rf * rs * rs;
-                let kd = kr * dt_hist;
-                let mx = h[0] - tx * kd;
-                let my = h[1] - ty * kd;
-                let mz = h[2] - tz * kd;
-                let mmax = rf * rs * fn_mag.abs();
-                let m2 = mx * mx + my * my + mz * mz;
-                let over = m2 > mmax * mmax;
-                let (mx, my, mz) = if over && m2 > 0.0 {
-                    let s = mmax / vsqrt(m2);
-                    (mx * s, my * s, mz * s)
-                } else {
-                    (mx, my, mz)
-                };
-                *hr = [mx, my, mz];
-                if over {
-                    // `+ 0.0`, as `mk + damping` with no damping in `contact_force` (−0 becomes +0).
-                    (mx + 0.0, my + 0.0, mz + 0.0)
-                } else {
-                    let ia = 1.4 * mi * ri * ri;
-                    let ib = 1.4 * mj * rj * rj;
+                reproject(&mut b.hr, &n);
+                for l in 0..LANES {
+                    let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+                    let wrx = b.wi[0][l] - b.wj[0][l];
+                    let wry = b.wi[1][l] - b.wj[1][l];
+                    let wrz = b.wi[2][l] - b.wj[2][l];
+                    let wn = wrx * nx + wry * ny + wrz * nz;
+                    let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
+                    let (f_r, r_s) = (rf[l], rs[l]);
+                    let kr = 2.25 * kn[l] * f_r * f_r * r_s * r_s;
+                    let kd = kr * dt_hist;
+                    let mx = b.hr[0][l] - tx * kd;
+                    let my = b.hr[1][l] - ty * kd;
+                    let mz = b.hr[2][l] - tz * kd;
+                    let mmax = f_r * r_s * fnm[l].abs();
+                    let m2 = mx * mx + my * my + mz * mz;
+                    let over = m2 > mmax * mmax;
+                    let cut = over & (m2 > 0.0);
+                    let s = mmax / vsqrt(sel(cut, m2, 1.0));
+                    let mx = sel(cut, mx * s, mx);
+                    let my = sel(cut, my * s, my);
+                    let mz = sel(cut, mz * s, mz);
+                    (b.hr[0][l], b.hr[1][l], b.hr[2][l]) = (mx, my, mz);
+                    let (ri, rj) = (b.ri[l], b.rj[l]);
+                    let ia = 1.4 * b.mi[l] * ri * ri;
+                    let ib = 1.4 * b.mj[l] * rj * rj;
                     let i_roll = ia * ib / (ia + ib);
-                    let ncr = -(c.rolling_damping * 2.0 * vsqrt(i_roll * kr));
-                    (mx + tx * ncr, my + ty * ncr, mz + tz * ncr)
+                    let ncr = -(rd[l] * 2.0 * vsqrt(i_roll * kr));
+                    // `+ 0.0`, as `mk + damping` with no damping in `contact_force` (−0 becomes
+                    // +0).
+                    roll[0][l] = sel(over, mx + 0.0, mx + tx * ncr);
+                    roll[1][l] = sel(over, my + 0.0, my + ty * ncr);
+                    roll[2][l] = sel(over, mz + 0.0, mz + tz * ncr);
                 }
             }
-        };
-        // Contacts with δ <= 0 (possible only by rounding) give nothing and forget their
-        // history, as in `contact_force` (the torques below then come out as signed zeros,
-        // the same bits as before).
-        if delta <= 0.0 {
-            (fx, fy, fz) = (0.0, 0.0, 0.0);
-            (rx, ry, rz) = (0.0, 0.0, 0.0);
-            *ht = [0.0; 3];
-            *hr = [0.0; 3];
         }
-        // n × F.
-        let cx = ny * fz - nz * fy;
-        let cy = nz * fx - nx * fz;
-        let cz = nx * fy - ny * fx;
-        let ti = V3::new(cx * ai + rx, cy * ai + ry, cz * ai + rz);
-        let tj = V3::new(cx * aj - rx, cy * aj - ry, cz * aj - rz);
-        (V3::new(fx, fy, fz), ti, tj, bad)
+        for l in 0..LANES {
+            // Contacts with δ <= 0 (possible only by rounding) give nothing and forget their
+            // history, as in `contact_force` (the torques then come out as signed zeros).
+            let gone = delta[l] <= 0.0;
+            let fx = sel(gone, 0.0, f[0][l]);
+            let fy = sel(gone, 0.0, f[1][l]);
+            let fz = sel(gone, 0.0, f[2][l]);
+            let rx = sel(gone, 0.0, roll[0][l]);
+            let ry = sel(gone, 0.0, roll[1][l]);
+            let rz = sel(gone, 0.0, roll[2][l]);
+            for c in 0..3 {
+                b.ht[c][l] = sel(gone, 0.0, b.ht[c][l]);
+                b.hr[c][l] = sel(gone, 0.0, b.hr[c][l]);
+            }
+            let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+            // n × F.
+            let cx = ny * fz - nz * fy;
+            let cy = nz * fx - nx * fz;
+            let cz = nx * fy - ny * fx;
+            let (a, c) = (ai[l], aj[l]);
+            (b.f[0][l], b.f[1][l], b.f[2][l]) = (fx, fy, fz);
+            (b.ti[0][l], b.ti[1][l], b.ti[2][l]) = (cx * a + rx, cy * a + ry, cz * a + rz);
+            (b.tj[0][l], b.tj[1][l], b.tj[2][l]) = (cx * c - rx, cy * c - ry, cz * c - rz);
+        }
+    }
+
+    /// Where [`flush`] puts a batch's results.
+    struct Sink<'a, 'b> {
+        force: &'a mut [V3],
+        torque: &'a mut [V3],
+        spill: &'a mut [Spill],
+        hist: &'a mut [f64],
+        stride: usize,
+        hl: usize,
+        ro: usize,
+        tang: bool,
+        epsd: bool,
+        model: &'b ContactModel,
+        dt_hist: f64,
+        lim: f64,
+    }
+
+    /// Evaluate the queued contacts and add them, in queue (= pair) order: the force and the
+    /// owner's torque to the owner, then the negative force and the partner's torque to the
+    /// partner or to the contact's spill entry; the new history to the contact's slot.
+    #[inline(always)]
+    fn flush(b: &mut Batch, s: &mut Sink, bad: &mut u32) {
+        if b.n == 0 {
+            return;
+        }
+        compute(s.model, b, s.dt_hist, s.lim);
+        let nb = s.force.len();
+        for q in 0..b.n {
+            if b.bad[q] {
+                *bad = (*bad).min(b.k[q]);
+            }
+            let w = b.w[q] as usize;
+            let h = &mut s.hist[w * s.stride..w * s.stride + s.hl];
+            if s.tang {
+                h[0] = b.ht[0][q];
+                h[1] = b.ht[1][q];
+                h[2] = b.ht[2][q];
+            }
+            if s.epsd {
+                let ro = s.ro;
+                h[ro] = b.hr[0][q];
+                h[ro + 1] = b.hr[1][q];
+                h[ro + 2] = b.hr[2][q];
+            }
+            let f = V3::new(b.f[0][q], b.f[1][q], b.f[2][q]);
+            let ti = V3::new(b.ti[0][q], b.ti[1][q], b.ti[2][q]);
+            let tj = V3::new(b.tj[0][q], b.tj[1][q], b.tj[2][q]);
+            let li = (b.li[q] as usize).min(nb - 1);
+            s.force[li] += f;
+            s.torque[li] += ti;
+            let to = b.to[q] as usize;
+            if b.ext[q] {
+                if let Some(e) = s.spill.get_mut(to) {
+                    *e = Spill { f, t: tj };
+                }
+            } else {
+                let lj = to.min(nb - 1);
+                s.force[lj] -= f;
+                s.torque[lj] += tj;
+            }
+        }
+        b.n = 0;
+    }
+
+    /// [`pair_block_impl`], compiled for the best instruction set up to `isa` that the processor
+    /// supports (the same bits on each: see [`crate::simd`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn pair_block(
+        isa: Isa,
+        model: &ContactModel,
+        p: &PairInputs,
+        k0: usize,
+        k1: usize,
+        out: BlockOut,
+        h: (&mut [f64], &mut [u64], usize),
+        cur: &mut Cursor,
+        stride: usize,
+        dt_hist: f64,
+        lim: f64,
+    ) {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        match isa.supported() {
+            #[allow(unsafe_code)]
+            // SAFETY: `Isa::supported` asked the processor: it has AVX-512 F, DQ, VL and BW,
+            // the features `x86::avx512` is compiled for.
+            Isa::Avx512 => unsafe {
+                return x86::avx512(model, p, k0, k1, out, h, cur, stride, dt_hist, lim);
+            },
+            #[allow(unsafe_code)]
+            // SAFETY: as above: the processor has AVX2.
+            Isa::Avx2 => unsafe {
+                return x86::avx2(model, p, k0, k1, out, h, cur, stride, dt_hist, lim);
+            },
+            Isa::Baseline => {}
+        }
+        let _ = isa;
+        pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
+    }
+
+    /// The kernel's copies for AVX2 and AVX-512 (everything in it is inlined, so all of it is
+    /// compiled for the copy's features).
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    mod x86 {
+        use super::{pair_block_impl, BlockOut, ContactModel, Cursor, PairInputs};
+
+        #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
+        #[allow(clippy::too_many_arguments)]
+        pub(super) fn avx512(
+            model: &ContactModel,
+            p: &PairInputs,
+            k0: usize,
+            k1: usize,
+            out: BlockOut,
+            h: (&mut [f64], &mut [u64], usize),
+            cur: &mut Cursor,
+            stride: usize,
+            dt_hist: f64,
+            lim: f64,
+        ) {
+            pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
+        }
+
+        #[target_feature(enable = "avx2")]
+        #[allow(clippy::too_many_arguments)]
+        pub(super) fn avx2(
+            model: &ContactModel,
+            p: &PairInputs,
+            k0: usize,
+            k1: usize,
+            out: BlockOut,
+            h: (&mut [f64], &mut [u64], usize),
+            cur: &mut Cursor,
+            stride: usize,
+            dt_hist: f64,
+            lim: f64,
+        ) {
+            pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
+        }
     }
 
     /// Evaluate the pairs `k0..k1` (the rows of one particle block, see [`BlockOut`]) and add
@@ -633,17 +898,21 @@ pub(crate) mod pairs {
     /// order and the contacts' new history written from `cur.w` on, advanced by `dt_hist`.
     /// Where a new contact would overwrite a slot not read yet, the unread slots move to the end
     /// of the region; where there is no room for that, the block stops before the contact
-    /// (`cur.stopped`, the row's sums stored) and resumes from `cur` once its region has grown.
+    /// (`cur.stopped`) and resumes from `cur` once its region has grown.
     /// `cur.bad` is the lowest pair index whose overlap exceeds `lim` times the smaller radius
     /// (`u32::MAX` for none).
     ///
-    /// The pairs are taken row by row (one owner particle at a time, one contact at a time):
-    /// the owner's data is loaded once per row and its force and torque are summed in
-    /// registers, in pair order, between the partner contributions of earlier rows (already in
-    /// `force`) and those of later rows (added after it is stored) — the order of the sums is
-    /// the pair order.
+    /// The pairs are screened row by row (one owner particle at a time); each contact is
+    /// queued, with its inputs and the old history it reads, into a batch of [`LANES`]
+    /// contacts, and a full batch is evaluated at once ([`compute`]) and added to the forces in
+    /// queue order ([`flush`]). Queue order is pair order, so every particle's force and torque
+    /// receive the same additions in the same order as one contact at a time would give them.
+    /// A slot is written only after it has been read (a contact's write slot is never past its
+    /// read slot, and later contacts read further on), so deferring the writes to the batch's
+    /// evaluation changes nothing.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn pair_block(
+    #[inline(always)]
+    fn pair_block_impl(
         model: &ContactModel,
         p: &PairInputs,
         k0: usize,
@@ -661,7 +930,7 @@ pub(crate) mod pairs {
         let epsd = model.rolling == Rolling::ElasticPlastic;
         let np = p.pos.len();
         let (p0, nb) = (out.p0, out.force.len());
-        let (force, torque, spill, sbits) = (out.force, out.torque, out.spill, out.sbits);
+        let (spill_len, sbits) = (out.spill.len(), out.sbits);
         if cur.fresh {
             sbits.fill(0);
             cur.fresh = false;
@@ -680,7 +949,21 @@ pub(crate) mod pairs {
         let (pos, vel, omega) = (p.pos, &p.vel[..np], &p.omega[..np]);
         let (radius, mass, material) = (&p.radius[..np], &p.mass[..np], &p.material[..np]);
         let uniform = p.materials.len() == 1;
-        let c0 = *p.materials.coeffs(0, 0);
+        let mut b = Batch::new(p.materials.coeffs(0, 0));
+        let mut s = Sink {
+            force: out.force,
+            torque: out.torque,
+            spill: out.spill,
+            hist,
+            stride,
+            hl,
+            ro,
+            tang,
+            epsd,
+            model,
+            dt_hist,
+            lim,
+        };
         let kstart = cur.k as usize;
         let (mut w, mut r, mut e) = (cur.w as usize, cur.r as usize, cur.e as usize);
         let mut next_slot = cur.slot as usize;
@@ -694,7 +977,6 @@ pub(crate) mod pairs {
             let i = i.min(last);
             let (xi, ri, mi) = (pos[i], radius[i], mass[i]);
             let (vi, wi) = (vel[i], omega[i]);
-            let (mut fi, mut ti) = (force[li], torque[li]);
             for k in r0.max(k0).max(kstart)..r1.min(k1) {
                 let rel = k - k0;
                 let old = bit(bits, rel);
@@ -713,10 +995,9 @@ pub(crate) mod pairs {
                     *word &= !(1u64 << (rel % 64));
                     continue;
                 }
-                if ext && ws >= spill.len() {
+                if ext && ws >= spill_len {
                     // No spill entry left for this contact: stop before it.
-                    force[li] = fi;
-                    torque[li] = ti;
+                    flush(&mut b, &mut s, &mut bad);
                     *cur = Cursor::at([k, li, w, r, e, sl, ws], bad, true);
                     cur.spill_full = true;
                     return;
@@ -726,25 +1007,23 @@ pub(crate) mod pairs {
                     // the region): move the unread slots to the end of the region, or stop.
                     if w < cap && e < cap {
                         let u = e - r;
-                        hist.copy_within(r * stride..e * stride, (cap - u) * stride);
+                        s.hist
+                            .copy_within(r * stride..e * stride, (cap - u) * stride);
                         (r, e) = (cap - u, cap);
                     } else {
-                        force[li] = fi;
-                        torque[li] = ti;
+                        flush(&mut b, &mut s, &mut bad);
                         *cur = Cursor::at([k, li, w, r, e, sl, ws], bad, true);
                         return;
                     }
                 }
                 *word |= 1u64 << (rel % 64);
-                let c = if uniform {
-                    &c0
-                } else {
-                    p.materials.coeffs(material[i], material[j])
-                };
-                let mut ht = [0.0; 3];
-                let mut hr = [0.0; 3];
+                let q = b.n;
+                if !uniform {
+                    b.set_coeffs(q, p.materials.coeffs(material[i], material[j]));
+                }
+                let (mut ht, mut hr) = ([0.0; 3], [0.0; 3]);
                 if old {
-                    let h = &hist[r * stride..r * stride + hl];
+                    let h = &s.hist[r * stride..r * stride + hl];
                     if tang {
                         ht = [h[0], h[1], h[2]];
                     }
@@ -753,55 +1032,36 @@ pub(crate) mod pairs {
                     }
                     r += 1;
                 }
-                let (f, tii, tj, b) = contact1(
-                    model,
-                    c,
-                    d,
-                    (ri, rj, mi, mass[j]),
-                    (vi, vel[j], wi, omega[j]),
-                    &mut ht,
-                    &mut hr,
-                    dt_hist,
-                    lim,
-                );
-                if b {
-                    bad = bad.min(k as u32);
+                let (vj, wj) = (vel[j], omega[j]);
+                for c in 0..3 {
+                    b.ht[c][q] = ht[c];
+                    b.hr[c][q] = hr[c];
                 }
-                let h = &mut hist[w * stride..w * stride + hl];
-                if tang {
-                    h[0] = ht[0];
-                    h[1] = ht[1];
-                    h[2] = ht[2];
-                }
-                if epsd {
-                    h[ro] = hr[0];
-                    h[ro + 1] = hr[1];
-                    h[ro + 2] = hr[2];
+                (b.d[0][q], b.d[1][q], b.d[2][q]) = (d.x, d.y, d.z);
+                (b.ri[q], b.rj[q], b.mi[q], b.mj[q]) = (ri, rj, mi, mass[j]);
+                (b.vi[0][q], b.vi[1][q], b.vi[2][q]) = (vi.x, vi.y, vi.z);
+                (b.vj[0][q], b.vj[1][q], b.vj[2][q]) = (vj.x, vj.y, vj.z);
+                (b.wi[0][q], b.wi[1][q], b.wi[2][q]) = (wi.x, wi.y, wi.z);
+                (b.wj[0][q], b.wj[1][q], b.wj[2][q]) = (wj.x, wj.y, wj.z);
+                b.k[q] = k as u32;
+                b.li[q] = li as u32;
+                b.w[q] = w as u32;
+                b.ext[q] = ext;
+                b.to[q] = if ext { ws as u32 } else { lj as u32 };
+                if ext {
+                    ws += 1;
+                    if let Some(x) = sbits.get_mut(sl / 64) {
+                        *x |= 1u64 << (sl % 64);
+                    }
                 }
                 w += 1;
-                fi += f;
-                ti += tii;
-                if ext {
-                    if let Some(s) = spill.get_mut(ws) {
-                        *s = Spill { f, t: tj };
-                    }
-                    ws += 1;
-                    if let Some(b) = sbits.get_mut(sl / 64) {
-                        *b |= 1u64 << (sl % 64);
-                    }
-                } else if lj == li {
-                    // A pair with itself cannot be listed; kept exact anyway.
-                    fi -= f;
-                    ti += tj;
-                } else {
-                    let lj = lj.min(nb - 1);
-                    force[lj] -= f;
-                    torque[lj] += tj;
+                b.n = q + 1;
+                if b.n == LANES {
+                    flush(&mut b, &mut s, &mut bad);
                 }
             }
-            force[li] = fi;
-            torque[li] = ti;
         }
+        flush(&mut b, &mut s, &mut bad);
         *cur = Cursor::at([k1, nb, w, r, e, next_slot, ws], bad, false);
     }
 }

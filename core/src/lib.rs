@@ -15,7 +15,9 @@
 //! (serialisable state for checkpoints). The core needs `alloc` for the buffers it reserves at
 //! creation.
 #![no_std]
-#![forbid(unsafe_code)]
+// One `unsafe` block: the call of the pair kernel's AVX2 / AVX-512 copies, after asking the
+// processor for them (`contact::pairs::pair_block`, see `simd`).
+#![deny(unsafe_code)]
 
 extern crate alloc;
 #[cfg(feature = "std")]
@@ -34,6 +36,7 @@ pub mod par;
 pub mod rigid;
 pub mod rng;
 pub mod shape;
+pub mod simd;
 mod state;
 pub mod timestep;
 mod vec3;

@@ -354,7 +354,8 @@ impl Lists {
     }
 
     /// `wall_blk` made from `wall_p` for the `pair_start.len() - 1` particles of the list
-    /// (where `wall_p` is in particle order, as [`Lists::walls_ok`] checks).
+    /// (where `wall_p` is in particle order, as [`Lists::walls_ok`] checks). For restores.
+    #[cfg(feature = "serde")]
     pub(crate) fn wall_blocks_from_entries(&mut self) {
         let n = self.pair_start.len().saturating_sub(1);
         self.wall_blk.clear();
@@ -456,6 +457,9 @@ pub(crate) struct Scratch {
     pub(crate) wall_velocity: Vec<V3>,
     /// Stage timing switched on ([`World::set_stage_timing`]).
     pub(crate) timing: bool,
+    /// The highest instruction set the pair kernel may use ([`World::set_isa_limit`]; `None`:
+    /// the best the processor has).
+    pub(crate) isa_limit: Option<crate::simd::Isa>,
     /// Accumulated seconds per stage (see [`STAGES`]).
     pub(crate) stage_s: [f64; 4],
     /// Stage 1 of the next step, done by a fused gather pass inside [`World::run`] (taken by
@@ -652,6 +656,7 @@ impl Clone for Scratch {
             wall_offset: cap_clone(&self.wall_offset),
             wall_velocity: cap_clone(&self.wall_velocity),
             timing: self.timing,
+            isa_limit: self.isa_limit,
             stage_s: self.stage_s,
             stage1: self.stage1,
         }
@@ -1752,6 +1757,21 @@ impl World {
         self.scratch.stage_s = [0.0; 4];
     }
 
+    /// Cap the instruction set of the pair kernel (`None`, the default: the best the processor
+    /// supports; see [`crate::simd`]). The results are the same bits on every level; this is for
+    /// comparisons and tests.
+    pub fn set_isa_limit(&mut self, limit: Option<crate::simd::Isa>) {
+        self.scratch.isa_limit = limit;
+    }
+
+    /// The instruction set the pair kernel runs on.
+    pub fn isa(&self) -> crate::simd::Isa {
+        self.scratch
+            .isa_limit
+            .unwrap_or(crate::simd::Isa::Avx512)
+            .supported()
+    }
+
     /// Seconds spent per stage since timing was switched on: stage 1 (half kick, drift and
     /// checks), neighbour-list rebuilds, the pair pass (pairs and walls), and the gather pass
     /// that adds the spill slots and applies the second half kick (plus the wall reactions, and
@@ -2630,6 +2650,7 @@ impl World {
         let pc = par::PARTICLE_CHUNK;
         let g = self.cfg.gravity;
         let ext = self.ext_on();
+        let isa = self.isa();
         // Pair pass, over particle blocks: each block sets its particles' base loads, then
         // evaluates its rows (one owner, one contact at a time) and adds every contact to the
         // block's particles in pair order, or to the block's next spill entry where the
@@ -2697,6 +2718,7 @@ impl World {
                 let cur = &mut p.cur[0];
                 *cur = Cursor::start(k0, lists.blk_used[c]);
                 pairs::pair_block(
+                    isa,
                     model,
                     inp,
                     k0,
@@ -2755,6 +2777,7 @@ impl World {
                 let (s0, s1) = (s.spill_reg[b] as usize, s.spill_reg[b + 1] as usize);
                 let (v0, v1) = (s.spill_word[b] as usize, s.spill_word[b + 1] as usize);
                 pairs::pair_block(
+                    isa,
                     &model,
                     &inp,
                     k0,

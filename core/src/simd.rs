@@ -1,0 +1,58 @@
+//! The instruction set the pair kernel runs on, chosen at run time.
+//!
+//! The pair kernel (`contact::pairs`) evaluates contacts eight at a time in stage loops that
+//! the compiler turns into SIMD instructions. It is compiled three times — for the x86-64
+//! baseline (SSE2), for AVX2 and for AVX-512 — and each pass of the kernel runs the best copy
+//! the processor supports ([`Isa::detected`]), capped by
+//! [`World::set_isa_limit`](crate::World::set_isa_limit). Every copy performs the same IEEE operations on every
+//! lane (no fused multiply-add: Rust never contracts `a * b + c`; `sqrt` and `/` are correctly
+//! rounded in every width), so the bits do not depend on the copy
+//! (`tests/determinism.rs` `every_instruction_set_gives_the_same_bits`).
+//!
+//! The copies for AVX2 and AVX-512 exist with `std` on x86-64 (the processor is asked with
+//! `is_x86_feature_detected!`); elsewhere the kernel is the one the build targets.
+
+/// An instruction-set level of the pair kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Isa {
+    /// The target's baseline (SSE2 on x86-64).
+    Baseline,
+    /// AVX2 (256-bit lanes).
+    Avx2,
+    /// AVX-512 F, DQ, VL and BW (512-bit lanes).
+    Avx512,
+}
+
+impl Isa {
+    /// The best level this processor supports.
+    pub fn detected() -> Isa {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        {
+            if std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512dq")
+                && std::is_x86_feature_detected!("avx512vl")
+                && std::is_x86_feature_detected!("avx512bw")
+            {
+                return Isa::Avx512;
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+
+    /// `self`, lowered to what the processor supports.
+    pub fn supported(self) -> Isa {
+        self.min(Isa::detected())
+    }
+
+    /// Name, as the bench prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Baseline => "baseline",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+}
