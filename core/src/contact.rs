@@ -826,64 +826,11 @@ pub(crate) mod pairs {
         dt_hist: f64,
         lim: f64,
     ) {
-        #[cfg(all(feature = "std", target_arch = "x86_64"))]
-        match isa.supported() {
-            #[allow(unsafe_code)]
-            // SAFETY: `Isa::supported` asked the processor: it has AVX-512 F, DQ, VL and BW,
-            // the features `x86::avx512` is compiled for.
-            Isa::Avx512 => unsafe {
-                return x86::avx512(model, p, k0, k1, out, h, cur, stride, dt_hist, lim);
-            },
-            #[allow(unsafe_code)]
-            // SAFETY: as above: the processor has AVX2.
-            Isa::Avx2 => unsafe {
-                return x86::avx2(model, p, k0, k1, out, h, cur, stride, dt_hist, lim);
-            },
-            Isa::Baseline => {}
-        }
-        let _ = isa;
-        pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
-    }
-
-    /// The kernel's copies for AVX2 and AVX-512 (everything in it is inlined, so all of it is
-    /// compiled for the copy's features).
-    #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    mod x86 {
-        use super::{pair_block_impl, BlockOut, ContactModel, Cursor, PairInputs};
-
-        #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
-        #[allow(clippy::too_many_arguments)]
-        pub(super) fn avx512(
-            model: &ContactModel,
-            p: &PairInputs,
-            k0: usize,
-            k1: usize,
-            out: BlockOut,
-            h: (&mut [f64], &mut [u64], usize),
-            cur: &mut Cursor,
-            stride: usize,
-            dt_hist: f64,
-            lim: f64,
-        ) {
-            pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
-        }
-
-        #[target_feature(enable = "avx2")]
-        #[allow(clippy::too_many_arguments)]
-        pub(super) fn avx2(
-            model: &ContactModel,
-            p: &PairInputs,
-            k0: usize,
-            k1: usize,
-            out: BlockOut,
-            h: (&mut [f64], &mut [u64], usize),
-            cur: &mut Cursor,
-            stride: usize,
-            dt_hist: f64,
-            lim: f64,
-        ) {
-            pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim)
-        }
+        crate::simd::dispatch(
+            isa,
+            #[inline(always)]
+            || pair_block_impl(model, p, k0, k1, out, h, cur, stride, dt_hist, lim),
+        )
     }
 
     /// Evaluate the pairs `k0..k1` (the rows of one particle block, see [`BlockOut`]) and add

@@ -2,8 +2,8 @@
 //!
 //! The pair kernel (`contact::pairs`) evaluates contacts eight at a time in stage loops that
 //! the compiler turns into SIMD instructions. It is compiled three times — for the x86-64
-//! baseline (SSE2), for AVX2 and for AVX-512 — and each pass of the kernel runs the best copy
-//! the processor supports ([`Isa::detected`]), capped by
+//! baseline (SSE2), for AVX2 and for AVX-512 (`simd::dispatch`) — and each particle block runs the
+//! best copy the processor supports ([`Isa::detected`]), capped by
 //! [`World::set_isa_limit`](crate::World::set_isa_limit). Every copy performs the same IEEE operations on every
 //! lane (no fused multiply-add: Rust never contracts `a * b + c`; `sqrt` and `/` are correctly
 //! rounded in every width), so the bits do not depend on the copy
@@ -17,9 +17,9 @@
 pub enum Isa {
     /// The target's baseline (SSE2 on x86-64).
     Baseline,
-    /// AVX2 (256-bit lanes).
+    /// AVX2 and POPCNT (256-bit lanes).
     Avx2,
-    /// AVX-512 F, DQ, VL and BW (512-bit lanes).
+    /// AVX-512 F, DQ, VL and BW, and POPCNT (512-bit lanes).
     Avx512,
 }
 
@@ -28,14 +28,16 @@ impl Isa {
     pub fn detected() -> Isa {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
         {
+            let popcnt = std::is_x86_feature_detected!("popcnt");
             if std::is_x86_feature_detected!("avx512f")
                 && std::is_x86_feature_detected!("avx512dq")
                 && std::is_x86_feature_detected!("avx512vl")
                 && std::is_x86_feature_detected!("avx512bw")
+                && popcnt
             {
                 return Isa::Avx512;
             }
-            if std::is_x86_feature_detected!("avx2") {
+            if std::is_x86_feature_detected!("avx2") && popcnt {
                 return Isa::Avx2;
             }
         }
@@ -54,5 +56,38 @@ impl Isa {
             Isa::Avx2 => "avx2",
             Isa::Avx512 => "avx512",
         }
+    }
+}
+
+/// Run `f` compiled for the best instruction set up to `isa` that the processor supports. `f`
+/// (called once) is inlined into a copy of this function compiled for that set, and with it
+/// everything `f` inlines; so `f` should be a closure around `#[inline(always)]` code.
+#[inline(always)]
+pub(crate) fn dispatch<R>(isa: Isa, f: impl FnOnce() -> R) -> R {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    match isa.supported() {
+        #[allow(unsafe_code)]
+        // SAFETY: `Isa::supported` asked the processor: it has AVX-512 F, DQ, VL and BW and
+        // POPCNT, the features `x86::avx512` is compiled for.
+        Isa::Avx512 => return unsafe { x86::avx512(f) },
+        #[allow(unsafe_code)]
+        // SAFETY: as above: the processor has AVX2 and POPCNT.
+        Isa::Avx2 => return unsafe { x86::avx2(f) },
+        Isa::Baseline => {}
+    }
+    let _ = isa;
+    f()
+}
+
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+mod x86 {
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,popcnt")]
+    pub(super) fn avx512<R>(f: impl FnOnce() -> R) -> R {
+        f()
+    }
+
+    #[target_feature(enable = "avx2,popcnt")]
+    pub(super) fn avx2<R>(f: impl FnOnce() -> R) -> R {
+        f()
     }
 }
