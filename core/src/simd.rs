@@ -2,12 +2,13 @@
 //!
 //! The pair kernel (`contact::pairs`) evaluates contacts eight at a time in stage loops that
 //! the compiler turns into SIMD instructions. It is compiled three times — for the x86-64
-//! baseline (SSE2), for AVX2 and for AVX-512 (`simd::dispatch`) — and each particle block runs the
-//! best copy the processor supports ([`Isa::detected`]), capped by
-//! [`World::set_isa_limit`](crate::World::set_isa_limit). Every copy performs the same IEEE operations on every
-//! lane (no fused multiply-add: Rust never contracts `a * b + c`; `sqrt` and `/` are correctly
-//! rounded in every width), so the bits do not depend on the copy
-//! (`tests/determinism.rs` `every_instruction_set_gives_the_same_bits`).
+//! baseline (SSE2), for AVX2 and for AVX-512 (`simd::dispatch`) — and each particle block runs
+//! the best copy the processor supports ([`Isa::detected`]), capped by
+//! [`World::set_isa_limit`](crate::World::set_isa_limit). Every copy performs the same IEEE
+//! operations on every lane (no fused multiply-add: Rust never contracts `a * b + c`; `sqrt`
+//! and `/` are correctly rounded in every width), so the bits do not depend on the copy
+//! (`tests/pair_pass.rs` `every_contact_model_keeps_its_golden` runs every copy the processor
+//! has).
 //!
 //! The copies for AVX2 and AVX-512 exist with `std` on x86-64 (the processor is asked with
 //! `is_x86_feature_detected!`); elsewhere the kernel is the one the build targets.
