@@ -312,3 +312,112 @@ fn block_split_loses_no_contact_force_or_torque() {
         "pair contacts per particle at most {max_contacts}"
     );
 }
+
+/// Hosts such as OpenFOAM (`FOAM_SIGFPE`) trap invalid operations, divisions by zero and
+/// overflows. The pair kernel evaluates both sides of every choice in its SIMD lanes and keeps
+/// one: the other side must not raise a flag either (a contact without tangential load, two
+/// particles spinning alike, a new contact with zero history). Every contact model, on every
+/// instruction set this processor has, in the dense converging cloud with the traps on: a
+/// flag kills the test with SIGFPE. (glibc on x86-64 only: `feenableexcept`.)
+#[cfg(all(
+    target_os = "linux",
+    target_env = "gnu",
+    target_arch = "x86_64",
+    feature = "rayon"
+))]
+#[test]
+fn no_contact_model_raises_a_floating_point_exception() {
+    use std::os::raw::c_int;
+    extern "C" {
+        fn feenableexcept(excepts: c_int) -> c_int;
+        fn fedisableexcept(excepts: c_int) -> c_int;
+    }
+    // <fenv.h> on x86-64: FE_INVALID, FE_DIVBYZERO, FE_OVERFLOW.
+    const TRAPS: c_int = 0x01 | 0x04 | 0x08;
+    let d = ContactModel::default();
+    let given = NormalModel::Hooke {
+        stiffness: HookeStiffness::Given(2e3),
+    };
+    let from_v = NormalModel::Hooke {
+        stiffness: HookeStiffness::FromVelocity(1.0),
+    };
+    let coh = PairProps {
+        cohesion: 3e4,
+        ..PROPS
+    };
+    let models = [
+        (d, PROPS, false),
+        (
+            ContactModel {
+                rolling: Rolling::ConstantTorque,
+                ..d
+            },
+            PROPS,
+            true,
+        ),
+        (
+            ContactModel {
+                damping: Damping::Clipped,
+                rolling: Rolling::ElasticPlastic,
+                ..d
+            },
+            PROPS,
+            true,
+        ),
+        (
+            ContactModel {
+                cohesion: Cohesion::Sjkr,
+                ..d
+            },
+            coh,
+            false,
+        ),
+        (
+            ContactModel {
+                normal: given,
+                tangential: Tangential::None,
+                rolling: Rolling::ConstantTorque,
+                ..d
+            },
+            PROPS,
+            false,
+        ),
+        (
+            ContactModel {
+                normal: from_v,
+                rolling: Rolling::ElasticPlastic,
+                cohesion: Cohesion::Sjkr,
+                ..d
+            },
+            coh,
+            true,
+        ),
+    ];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
+        if isa.supported() != isa {
+            continue;
+        }
+        for (m, (model, pp, two)) in models.iter().enumerate() {
+            let mut w = converge(cloud_with(3000, 2e-6, *model, *pp, *two));
+            w.set_isa_limit(Some(isa));
+            let contacts = pool.install(|| {
+                // SAFETY: glibc's feenableexcept/fedisableexcept change this thread's
+                // floating-point control word only; the world runs on this thread (one worker).
+                unsafe { feenableexcept(TRAPS) };
+                let r = w.run(800);
+                unsafe { fedisableexcept(TRAPS) };
+                r.unwrap();
+                w.contact_count()
+            });
+            println!("{isa:?}, model {m}: {contacts} contacts after 800 steps, no trap");
+            assert!(
+                contacts > 400,
+                "{isa:?}, model {m}: only {contacts} contacts"
+            );
+        }
+    }
+}

@@ -427,9 +427,8 @@ pub(crate) mod pairs {
     type Ln = [f64; LANES];
 
     /// Up to [`LANES`] contacts of one block, queued in pair order: where their results go,
-    /// their inputs, and (after [`compute`]) their results. Lanes past `n` hold the inputs of
-    /// earlier contacts (or the harmless contact [`Batch::new`] starts with), so every lane
-    /// computes finite values and raises no floating-point exception.
+    /// their inputs, and (after [`compute`]) their results. Before a batch is evaluated, the
+    /// lanes past `n` are made copies of lane 0 ([`Batch::pad`]).
     struct Batch {
         n: usize,
         /// Pair index.
@@ -483,7 +482,6 @@ pub(crate) mod pairs {
                 to: [0; LANES],
                 ext: [false; LANES],
                 w: [0; LANES],
-                // Two unit spheres of unit mass, 1.5 apart.
                 d: [z, z, [1.5; LANES]],
                 ri: one,
                 rj: one,
@@ -500,6 +498,45 @@ pub(crate) mod pairs {
                 ti: [z; 3],
                 tj: [z; 3],
                 bad: [false; LANES],
+            }
+        }
+
+        /// Fill the lanes past `n` (> 0) with a copy of lane 0, so that every lane evaluates
+        /// a contact of this batch: a lane computes nothing a contact's own evaluation does
+        /// not.
+        #[inline(always)]
+        fn pad(&mut self) {
+            if self.n == LANES {
+                return;
+            }
+            let n = self.n;
+            let one = |a: &mut Ln| {
+                let x = a[0];
+                for v in a[n..].iter_mut() {
+                    *v = x;
+                }
+            };
+            for a in self
+                .d
+                .iter_mut()
+                .chain(self.vi.iter_mut())
+                .chain(self.vj.iter_mut())
+            {
+                one(a);
+            }
+            for a in self
+                .wi
+                .iter_mut()
+                .chain(self.wj.iter_mut())
+                .chain(self.ht.iter_mut())
+            {
+                one(a);
+            }
+            for a in self.hr.iter_mut().chain(self.c.iter_mut()) {
+                one(a);
+            }
+            for a in [&mut self.ri, &mut self.rj, &mut self.mi, &mut self.mj] {
+                one(a);
             }
         }
 
@@ -521,25 +558,44 @@ pub(crate) mod pairs {
         }
     }
 
-    /// Lane-wise [`super::reproject`] of `h` in place (divisors replaced where the quotient is
-    /// discarded, so that no lane raises an exception).
+    /// A divisor that is replaced (by 1) in the lanes whose quotient is discarded, made opaque
+    /// to the optimiser: without the barrier it may see that the quotient is only used where
+    /// the original divisor stands and drop the replacement, so that a discarded lane divides
+    /// by zero (a `FE_DIVBYZERO` or `FE_INVALID` flag, fatal to a host that traps them). The
+    /// kept lanes divide by their own divisor, bit for bit.
+    #[inline(always)]
+    fn guarded(keep: [bool; LANES], x: &Ln) -> Ln {
+        let mut d = [1.0; LANES];
+        for l in 0..LANES {
+            d[l] = sel(keep[l], x[l], 1.0);
+        }
+        core::hint::black_box(d)
+    }
+
+    /// Lane-wise [`super::reproject`] of `h` in place.
     #[inline(always)]
     fn reproject(h: &mut [Ln; 3], n: &[Ln; 3]) {
+        let z = [0.0; LANES];
+        let (mut m2, mut p, mut p2, mut pos) = (z, [z; 3], z, [false; LANES]);
         for l in 0..LANES {
             let (hx, hy, hz) = (h[0][l], h[1][l], h[2][l]);
             let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
-            let m2 = hx * hx + hy * hy + hz * hz;
+            m2[l] = hx * hx + hy * hy + hz * hz;
             let hn = hx * nx + hy * ny + hz * nz;
             let px = hx - nx * hn;
             let py = hy - ny * hn;
             let pz = hz - nz * hn;
-            let p2 = px * px + py * py + pz * pz;
-            let keep = m2 == 0.0;
-            let pos = p2 > 0.0;
-            let s = vsqrt(m2 / sel(pos, p2, 1.0));
-            h[0][l] = sel(keep, hx, sel(pos, px * s, 0.0));
-            h[1][l] = sel(keep, hy, sel(pos, py * s, 0.0));
-            h[2][l] = sel(keep, hz, sel(pos, pz * s, 0.0));
+            p2[l] = px * px + py * py + pz * pz;
+            pos[l] = p2[l] > 0.0;
+            (p[0][l], p[1][l], p[2][l]) = (px, py, pz);
+        }
+        let den = guarded(pos, &p2);
+        for l in 0..LANES {
+            let keep = m2[l] == 0.0;
+            let s = vsqrt(m2[l] / den[l]);
+            for c in 0..3 {
+                h[c][l] = sel(keep, h[c][l], sel(pos[l], p[c][l] * s, 0.0));
+            }
         }
     }
 
@@ -555,14 +611,21 @@ pub(crate) mod pairs {
         let (mut n, mut delta, mut d2, mut dist) = ([z; 3], z, z, z);
         let (mut ai, mut aj, mut vr, mut vn) = (z, z, [z; 3], z);
         let (mut rs, mut ms) = (z, z);
+        let mut apart = [false; LANES];
+        for l in 0..LANES {
+            let (dx, dy, dz) = (b.d[0][l], b.d[1][l], b.d[2][l]);
+            d2[l] = dx * dx + dy * dy + dz * dz;
+            dist[l] = vsqrt(d2[l]);
+            apart[l] = dist[l] > 0.0;
+        }
+        let dden = guarded(apart, &dist);
         for l in 0..LANES {
             let (dx, dy, dz) = (b.d[0][l], b.d[1][l], b.d[2][l]);
             let (ri, rj, mi, mj) = (b.ri[l], b.rj[l], b.mi[l], b.mj[l]);
             let sum = ri + rj;
-            let q2 = dx * dx + dy * dy + dz * dz;
-            let ds = vsqrt(q2);
-            let pos = ds > 0.0;
-            let inv = 1.0 / sel(pos, ds, 1.0);
+            let ds = dist[l];
+            let pos = apart[l];
+            let inv = 1.0 / dden[l];
             let nx = sel(pos, dx * inv, 0.0);
             let ny = sel(pos, dy * inv, 0.0);
             let nz = sel(pos, dz * inv, 1.0);
@@ -587,7 +650,7 @@ pub(crate) mod pairs {
             vn[l] = vrx * nx + vry * ny + vrz * nz;
             (n[0][l], n[1][l], n[2][l]) = (nx, ny, nz);
             (vr[0][l], vr[1][l], vr[2][l]) = (vrx, vry, vrz);
-            (delta[l], d2[l], dist[l], ai[l], aj[l]) = (de, q2, ds, a, c);
+            (delta[l], ai[l], aj[l]) = (de, a, c);
         }
         let [es, gs, damp, fric, rf, rd, coh, ktkn] = &b.c;
         let (mut kn, mut gn, mut kt, mut gt) = (z, z, z, z);
@@ -628,10 +691,9 @@ pub(crate) mod pairs {
         }
         if model.cohesion == Cohesion::Sjkr {
             for l in 0..LANES {
-                let (ri, rj, ds) = (b.ri[l], b.rj[l], dist[l]);
-                let pos = ds > 0.0;
-                let x = (d2[l] + ri * ri - rj * rj) / (2.0 * sel(pos, ds, 1.0));
-                let area = sel(pos, math::PI * math::max(0.0, ri * ri - x * x), 0.0);
+                let (ri, rj) = (b.ri[l], b.rj[l]);
+                let x = (d2[l] + ri * ri - rj * rj) / (2.0 * dden[l]);
+                let area = sel(apart[l], math::PI * math::max(0.0, ri * ri - x * x), 0.0);
                 let ca = coh[l] * area;
                 f[0][l] += n[0][l] * ca;
                 f[1][l] += n[1][l] * ca;
@@ -640,8 +702,10 @@ pub(crate) mod pairs {
         }
         if model.tangential == Tangential::History {
             reproject(&mut b.ht, &n);
+            let (mut x, mut t, mut ft2, mut cap) = ([z; 3], [z; 3], z, z);
+            let (mut slide, mut kpos) = ([false; LANES], [false; LANES]);
             for l in 0..LANES {
-                let cap = fric[l] * fnm[l].abs();
+                cap[l] = fric[l] * fnm[l].abs();
                 let (nx, ny, nz, v) = (n[0][l], n[1][l], n[2][l], vn[l]);
                 let vtx = vr[0][l] - nx * v;
                 let vty = vr[1][l] - ny * v;
@@ -652,23 +716,28 @@ pub(crate) mod pairs {
                 let tx = xx * kt[l] + vtx * gt[l];
                 let ty = xy * kt[l] + vty * gt[l];
                 let tz = xz * kt[l] + vtz * gt[l];
-                let ft2 = tx * tx + ty * ty + tz * tz;
-                let slide = (ft2 > cap * cap) & (ft2 > 0.0);
-                let s = cap / vsqrt(sel(slide, ft2, 1.0));
-                let ikt = 1.0 / sel(kt[l] > 0.0, kt[l], 1.0);
-                let (sx, sy, sz) = (tx * s, ty * s, tz * s);
-                b.ht[0][l] = sel(slide, sx * ikt, xx);
-                b.ht[1][l] = sel(slide, sy * ikt, xy);
-                b.ht[2][l] = sel(slide, sz * ikt, xz);
-                f[0][l] += sel(slide, sx, tx);
-                f[1][l] += sel(slide, sy, ty);
-                f[2][l] += sel(slide, sz, tz);
+                ft2[l] = tx * tx + ty * ty + tz * tz;
+                slide[l] = (ft2[l] > cap[l] * cap[l]) & (ft2[l] > 0.0);
+                kpos[l] = kt[l] > 0.0;
+                (x[0][l], x[1][l], x[2][l]) = (xx, xy, xz);
+                (t[0][l], t[1][l], t[2][l]) = (tx, ty, tz);
+            }
+            let (fden, kden) = (guarded(slide, &ft2), guarded(kpos, &kt));
+            for l in 0..LANES {
+                let s = cap[l] / vsqrt(fden[l]);
+                let ikt = 1.0 / kden[l];
+                for c in 0..3 {
+                    let sc = t[c][l] * s;
+                    b.ht[c][l] = sel(slide[l], sc * ikt, x[c][l]);
+                    f[c][l] += sel(slide[l], sc, t[c][l]);
+                }
             }
         }
         let mut roll = [z; 3];
         match model.rolling {
             Rolling::None => {}
             Rolling::ConstantTorque => {
+                let (mut t, mut w2, mut on) = ([z; 3], z, [false; LANES]);
                 for l in 0..LANES {
                     let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
                     let wrx = b.wi[0][l] - b.wj[0][l];
@@ -676,16 +745,22 @@ pub(crate) mod pairs {
                     let wrz = b.wi[2][l] - b.wj[2][l];
                     let wn = wrx * nx + wry * ny + wrz * nz;
                     let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
-                    let w2 = tx * tx + ty * ty + tz * tz;
-                    let on = w2 > 0.0;
-                    let coef = -rf[l] * rs[l] * fnm[l].abs() / vsqrt(sel(on, w2, 1.0));
-                    roll[0][l] = sel(on, tx * coef, 0.0);
-                    roll[1][l] = sel(on, ty * coef, 0.0);
-                    roll[2][l] = sel(on, tz * coef, 0.0);
+                    w2[l] = tx * tx + ty * ty + tz * tz;
+                    on[l] = w2[l] > 0.0;
+                    (t[0][l], t[1][l], t[2][l]) = (tx, ty, tz);
+                }
+                let wden = guarded(on, &w2);
+                for l in 0..LANES {
+                    let coef = -rf[l] * rs[l] * fnm[l].abs() / vsqrt(wden[l]);
+                    for c in 0..3 {
+                        roll[c][l] = sel(on[l], t[c][l] * coef, 0.0);
+                    }
                 }
             }
             Rolling::ElasticPlastic => {
                 reproject(&mut b.hr, &n);
+                let (mut t, mut m, mut m2, mut kr, mut mmax) = ([z; 3], [z; 3], z, z, z);
+                let (mut over, mut cut) = ([false; LANES], [false; LANES]);
                 for l in 0..LANES {
                     let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
                     let wrx = b.wi[0][l] - b.wj[0][l];
@@ -694,30 +769,33 @@ pub(crate) mod pairs {
                     let wn = wrx * nx + wry * ny + wrz * nz;
                     let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
                     let (f_r, r_s) = (rf[l], rs[l]);
-                    let kr = 2.25 * kn[l] * f_r * f_r * r_s * r_s;
-                    let kd = kr * dt_hist;
+                    kr[l] = 2.25 * kn[l] * f_r * f_r * r_s * r_s;
+                    let kd = kr[l] * dt_hist;
                     let mx = b.hr[0][l] - tx * kd;
                     let my = b.hr[1][l] - ty * kd;
                     let mz = b.hr[2][l] - tz * kd;
-                    let mmax = f_r * r_s * fnm[l].abs();
-                    let m2 = mx * mx + my * my + mz * mz;
-                    let over = m2 > mmax * mmax;
-                    let cut = over & (m2 > 0.0);
-                    let s = mmax / vsqrt(sel(cut, m2, 1.0));
-                    let mx = sel(cut, mx * s, mx);
-                    let my = sel(cut, my * s, my);
-                    let mz = sel(cut, mz * s, mz);
-                    (b.hr[0][l], b.hr[1][l], b.hr[2][l]) = (mx, my, mz);
+                    mmax[l] = f_r * r_s * fnm[l].abs();
+                    m2[l] = mx * mx + my * my + mz * mz;
+                    over[l] = m2[l] > mmax[l] * mmax[l];
+                    cut[l] = over[l] & (m2[l] > 0.0);
+                    (t[0][l], t[1][l], t[2][l]) = (tx, ty, tz);
+                    (m[0][l], m[1][l], m[2][l]) = (mx, my, mz);
+                }
+                let mden = guarded(cut, &m2);
+                for l in 0..LANES {
+                    let s = mmax[l] / vsqrt(mden[l]);
                     let (ri, rj) = (b.ri[l], b.rj[l]);
                     let ia = 1.4 * b.mi[l] * ri * ri;
                     let ib = 1.4 * b.mj[l] * rj * rj;
                     let i_roll = ia * ib / (ia + ib);
-                    let ncr = -(rd[l] * 2.0 * vsqrt(i_roll * kr));
-                    // `+ 0.0`, as `mk + damping` with no damping in `contact_force` (−0 becomes
-                    // +0).
-                    roll[0][l] = sel(over, mx + 0.0, mx + tx * ncr);
-                    roll[1][l] = sel(over, my + 0.0, my + ty * ncr);
-                    roll[2][l] = sel(over, mz + 0.0, mz + tz * ncr);
+                    let ncr = -(rd[l] * 2.0 * vsqrt(i_roll * kr[l]));
+                    for c in 0..3 {
+                        let mc = sel(cut[l], m[c][l] * s, m[c][l]);
+                        b.hr[c][l] = mc;
+                        // `+ 0.0`, as `mk + damping` with no damping in `contact_force` (−0
+                        // becomes +0).
+                        roll[c][l] = sel(over[l], mc + 0.0, mc + t[c][l] * ncr);
+                    }
                 }
             }
         }
@@ -771,6 +849,7 @@ pub(crate) mod pairs {
         if b.n == 0 {
             return;
         }
+        b.pad();
         compute(s.model, b, s.dt_hist, s.lim);
         let nb = s.force.len();
         for q in 0..b.n {

@@ -15,8 +15,8 @@
 //! (serialisable state for checkpoints). The core needs `alloc` for the buffers it reserves at
 //! creation.
 #![no_std]
-// One `unsafe` block: the call of the pair kernel's AVX2 / AVX-512 copies, after asking the
-// processor for them (`contact::pairs::pair_block`, see `simd`).
+// `unsafe` only in `simd`: the pair kernel's AVX2 / AVX-512 copies (`unsafe fn`s with
+// `#[target_feature]`) and the one block that calls them after asking the processor.
 #![deny(unsafe_code)]
 
 extern crate alloc;

@@ -81,14 +81,17 @@ pub(crate) fn dispatch<R>(isa: Isa, f: impl FnOnce() -> R) -> R {
 }
 
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[allow(unsafe_code)]
 mod x86 {
+    // `unsafe fn` (a safe `#[target_feature]` fn needs Rust 1.86; the workspace builds with
+    // 1.85). Safety: the caller makes sure the processor has the features.
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,popcnt")]
-    pub(super) fn avx512<R>(f: impl FnOnce() -> R) -> R {
+    pub(super) unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
         f()
     }
 
     #[target_feature(enable = "avx2,popcnt")]
-    pub(super) fn avx2<R>(f: impl FnOnce() -> R) -> R {
+    pub(super) unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
         f()
     }
 }
