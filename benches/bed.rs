@@ -612,14 +612,12 @@ fn main() -> Res<()> {
         );
         base.run(WARMUP)?;
     }
-    base.set_isa_limit(match std::env::var("TSUBU_BENCH_ISA").as_deref() {
+    base.set_isa_limit(match std::env::var("TSUBU_BENCH_ISA") {
         Err(_) => None,
-        Ok("baseline") => Some(Isa::Baseline),
-        Ok("avx2") => Some(Isa::Avx2),
-        Ok("avx512") => Some(Isa::Avx512),
-        Ok(other) => {
-            return Err(format!("TSUBU_BENCH_ISA: baseline, avx2 or avx512, not {other}").into())
-        }
+        Ok(v) => Some(
+            Isa::from_name(&v)
+                .ok_or_else(|| format!("TSUBU_BENCH_ISA: baseline, avx2 or avx512, not {v}"))?,
+        ),
     });
     let np = base.len() as f64;
     let mut results: Vec<Measurement> = Vec::new();

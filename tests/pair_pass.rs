@@ -133,13 +133,11 @@ fn dense_cloud_golden_for_1_2_4_threads() {
     }
 }
 
-/// The contact models of the pair kernel, each in a dense converging cloud (3000 particles in
-/// 3 blocks; two materials with their own pair coefficients where marked). The goldens were
-/// minted with the batch kernel this one replaced (the kernel of `d97620e` with blocks of
-/// 1024), so they hold the bits of every model, and the order of each particle's sums,
-/// across that change.
-#[test]
-fn every_contact_model_keeps_its_golden() {
+/// The contact models of the golden and trap tests: name, model, pair properties, two
+/// materials, golden hash of the converging cloud after 1500 steps.
+type ModelCase = (&'static str, ContactModel, PairProps, bool, u64);
+
+fn model_cases() -> [ModelCase; 10] {
     let props = PROPS;
     let coh = PairProps {
         cohesion: 3e4,
@@ -150,7 +148,7 @@ fn every_contact_model_keeps_its_golden() {
     let d = ContactModel::default();
     let cdt = Rolling::ConstantTorque;
     let epsd = Rolling::ElasticPlastic;
-    let cases: [(&str, ContactModel, PairProps, bool, u64); 10] = [
+    [
         ("hertz", d, props, false, 0x55af93f8a590add9),
         (
             "hertz, constant-torque rolling",
@@ -242,10 +240,20 @@ fn every_contact_model_keeps_its_golden() {
             false,
             0x44f48cae0b8ef1af,
         ),
-    ];
+    ]
+}
+
+/// The contact models of the pair kernel, each in a dense converging cloud (3000 particles in
+/// 3 blocks; two materials with their own pair coefficients where marked). The goldens were
+/// minted with the batch kernel this one replaced (the kernel of `d97620e` with blocks of
+/// 1024), so they hold the bits of every model, and the order of each particle's sums,
+/// across that change.
+#[test]
+fn every_contact_model_keeps_its_golden() {
+    let cases = model_cases();
     // Every instruction set the pair kernel is compiled for and this processor has (the
     // baseline always; AVX2 and AVX-512 on x86-64 processors with them) gives the golden.
-    let isas: Vec<Isa> = [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+    let isas: Vec<Isa> = Isa::ALL
         .into_iter()
         .filter(|i| i.supported() == *i)
         .collect();
@@ -316,9 +324,10 @@ fn block_split_loses_no_contact_force_or_torque() {
 /// Hosts such as OpenFOAM (`FOAM_SIGFPE`) trap invalid operations, divisions by zero and
 /// overflows. The pair kernel evaluates both sides of every choice in its SIMD lanes and keeps
 /// one: the other side must not raise a flag either (a contact without tangential load, two
-/// particles spinning alike, a new contact with zero history). Every contact model, on every
-/// instruction set this processor has, in the dense converging cloud with the traps on: a
-/// flag kills the test with SIGFPE. (glibc on x86-64 only: `feenableexcept`.)
+/// particles spinning alike, a new contact with zero history). Every contact model of the
+/// golden test, on every instruction set this processor has, in the dense converging cloud
+/// with the traps on: a flag kills the test with SIGFPE. (glibc on x86-64 only:
+/// `feenableexcept`.)
 #[cfg(all(
     target_os = "linux",
     target_env = "gnu",
@@ -334,74 +343,16 @@ fn no_contact_model_raises_a_floating_point_exception() {
     }
     // <fenv.h> on x86-64: FE_INVALID, FE_DIVBYZERO, FE_OVERFLOW.
     const TRAPS: c_int = 0x01 | 0x04 | 0x08;
-    let d = ContactModel::default();
-    let given = NormalModel::Hooke {
-        stiffness: HookeStiffness::Given(2e3),
-    };
-    let from_v = NormalModel::Hooke {
-        stiffness: HookeStiffness::FromVelocity(1.0),
-    };
-    let coh = PairProps {
-        cohesion: 3e4,
-        ..PROPS
-    };
-    let models = [
-        (d, PROPS, false),
-        (
-            ContactModel {
-                rolling: Rolling::ConstantTorque,
-                ..d
-            },
-            PROPS,
-            true,
-        ),
-        (
-            ContactModel {
-                damping: Damping::Clipped,
-                rolling: Rolling::ElasticPlastic,
-                ..d
-            },
-            PROPS,
-            true,
-        ),
-        (
-            ContactModel {
-                cohesion: Cohesion::Sjkr,
-                ..d
-            },
-            coh,
-            false,
-        ),
-        (
-            ContactModel {
-                normal: given,
-                tangential: Tangential::None,
-                rolling: Rolling::ConstantTorque,
-                ..d
-            },
-            PROPS,
-            false,
-        ),
-        (
-            ContactModel {
-                normal: from_v,
-                rolling: Rolling::ElasticPlastic,
-                cohesion: Cohesion::Sjkr,
-                ..d
-            },
-            coh,
-            true,
-        ),
-    ];
+    let models = model_cases();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
+    for isa in Isa::ALL {
         if isa.supported() != isa {
             continue;
         }
-        for (m, (model, pp, two)) in models.iter().enumerate() {
+        for (name, model, pp, two, _) in models.iter() {
             let mut w = converge(cloud_with(3000, 2e-6, *model, *pp, *two));
             w.set_isa_limit(Some(isa));
             let contacts = pool.install(|| {
@@ -413,11 +364,8 @@ fn no_contact_model_raises_a_floating_point_exception() {
                 r.unwrap();
                 w.contact_count()
             });
-            println!("{isa:?}, model {m}: {contacts} contacts after 800 steps, no trap");
-            assert!(
-                contacts > 400,
-                "{isa:?}, model {m}: only {contacts} contacts"
-            );
+            println!("{isa:?}, {name}: {contacts} contacts after 800 steps, no trap");
+            assert!(contacts > 400, "{isa:?}, {name}: only {contacts} contacts");
         }
     }
 }

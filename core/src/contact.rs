@@ -428,7 +428,9 @@ pub(crate) mod pairs {
 
     /// Up to [`LANES`] contacts of one block, queued in pair order: where their results go,
     /// their inputs, and (after [`compute`]) their results. Before a batch is evaluated, the
-    /// lanes past `n` are made copies of lane 0 ([`Batch::pad`]).
+    /// lanes past `n` are made copies of lane 0 ([`Batch::pad`]), so their starting values
+    /// never matter.
+    #[derive(Default)]
     struct Batch {
         n: usize,
         /// Pair index.
@@ -462,43 +464,14 @@ pub(crate) mod pairs {
     }
 
     impl Batch {
+        /// An empty batch, with the pair coefficients `c` in every lane (a world of one
+        /// material keeps them).
         fn new(c: &PairCoeffs) -> Batch {
-            let z = [0.0; LANES];
-            let one = [1.0; LANES];
-            let cs = [
-                c.e_star,
-                c.g_star,
-                c.damp,
-                c.friction,
-                c.rolling_friction,
-                c.rolling_damping,
-                c.cohesion,
-                c.kt_over_kn,
-            ];
-            Batch {
-                n: 0,
-                k: [0; LANES],
-                li: [0; LANES],
-                to: [0; LANES],
-                ext: [false; LANES],
-                w: [0; LANES],
-                d: [z, z, [1.5; LANES]],
-                ri: one,
-                rj: one,
-                mi: one,
-                mj: one,
-                vi: [z; 3],
-                vj: [z; 3],
-                wi: [z; 3],
-                wj: [z; 3],
-                ht: [z; 3],
-                hr: [z; 3],
-                c: cs.map(|x| [x; LANES]),
-                f: [z; 3],
-                ti: [z; 3],
-                tj: [z; 3],
-                bad: [false; LANES],
+            let mut b = Batch::default();
+            for q in 0..LANES {
+                b.set_coeffs(q, c);
             }
+            b
         }
 
         /// Fill the lanes past `n` (> 0) with a copy of lane 0, so that every lane evaluates
@@ -597,6 +570,21 @@ pub(crate) mod pairs {
                 h[c][l] = sel(keep, h[c][l], sel(pos[l], p[c][l] * s, 0.0));
             }
         }
+    }
+
+    /// The part of `ω_i − ω_j` tangent to `n`, lane by lane (the rolling laws' input).
+    #[inline(always)]
+    fn spin_tangent(b: &Batch, n: &[Ln; 3]) -> [Ln; 3] {
+        let mut t = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+            let wrx = b.wi[0][l] - b.wj[0][l];
+            let wry = b.wi[1][l] - b.wj[1][l];
+            let wrz = b.wi[2][l] - b.wj[2][l];
+            let wn = wrx * nx + wry * ny + wrz * nz;
+            (t[0][l], t[1][l], t[2][l]) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
+        }
+        t
     }
 
     /// The contact law on every lane of `b`: the IEEE operations of the scalar path
@@ -737,17 +725,12 @@ pub(crate) mod pairs {
         match model.rolling {
             Rolling::None => {}
             Rolling::ConstantTorque => {
-                let (mut t, mut w2, mut on) = ([z; 3], z, [false; LANES]);
+                let t = spin_tangent(b, &n);
+                let (mut w2, mut on) = (z, [false; LANES]);
                 for l in 0..LANES {
-                    let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
-                    let wrx = b.wi[0][l] - b.wj[0][l];
-                    let wry = b.wi[1][l] - b.wj[1][l];
-                    let wrz = b.wi[2][l] - b.wj[2][l];
-                    let wn = wrx * nx + wry * ny + wrz * nz;
-                    let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
+                    let (tx, ty, tz) = (t[0][l], t[1][l], t[2][l]);
                     w2[l] = tx * tx + ty * ty + tz * tz;
                     on[l] = w2[l] > 0.0;
-                    (t[0][l], t[1][l], t[2][l]) = (tx, ty, tz);
                 }
                 let wden = guarded(on, &w2);
                 for l in 0..LANES {
@@ -759,15 +742,11 @@ pub(crate) mod pairs {
             }
             Rolling::ElasticPlastic => {
                 reproject(&mut b.hr, &n);
-                let (mut t, mut m, mut m2, mut kr, mut mmax) = ([z; 3], [z; 3], z, z, z);
+                let t = spin_tangent(b, &n);
+                let (mut m, mut m2, mut kr, mut mmax) = ([z; 3], z, z, z);
                 let (mut over, mut cut) = ([false; LANES], [false; LANES]);
                 for l in 0..LANES {
-                    let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
-                    let wrx = b.wi[0][l] - b.wj[0][l];
-                    let wry = b.wi[1][l] - b.wj[1][l];
-                    let wrz = b.wi[2][l] - b.wj[2][l];
-                    let wn = wrx * nx + wry * ny + wrz * nz;
-                    let (tx, ty, tz) = (wrx - nx * wn, wry - ny * wn, wrz - nz * wn);
+                    let (tx, ty, tz) = (t[0][l], t[1][l], t[2][l]);
                     let (f_r, r_s) = (rf[l], rs[l]);
                     kr[l] = 2.25 * kn[l] * f_r * f_r * r_s * r_s;
                     let kd = kr[l] * dt_hist;
@@ -778,7 +757,6 @@ pub(crate) mod pairs {
                     m2[l] = mx * mx + my * my + mz * mz;
                     over[l] = m2[l] > mmax[l] * mmax[l];
                     cut[l] = over[l] & (m2[l] > 0.0);
-                    (t[0][l], t[1][l], t[2][l]) = (tx, ty, tz);
                     (m[0][l], m[1][l], m[2][l]) = (mx, my, mz);
                 }
                 let mden = guarded(cut, &m2);

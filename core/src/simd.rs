@@ -25,6 +25,9 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// Every level, lowest first.
+    pub const ALL: [Isa; 3] = [Isa::Baseline, Isa::Avx2, Isa::Avx512];
+
     /// The best level this processor supports.
     pub fn detected() -> Isa {
         #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -57,6 +60,11 @@ impl Isa {
             Isa::Avx2 => "avx2",
             Isa::Avx512 => "avx512",
         }
+    }
+
+    /// The level of a [`Isa::name`].
+    pub fn from_name(name: &str) -> Option<Isa> {
+        Isa::ALL.into_iter().find(|i| i.name() == name)
     }
 }
 
